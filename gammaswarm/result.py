@@ -1,0 +1,222 @@
+"""Result tables of a batch of runs, shared by the engine and the reference twin.
+
+An implementation hands over one :class:`RepRecord` per repetition (plain NumPy arrays);
+:func:`build_result` turns them into the pandas tables of SPEC.md section 3. Column
+names are documented in ``docs/model.md`` ("What is recorded").
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .params import Params
+
+REASONS = ("consensus", "opinion", "timeout")
+REASON_CODE = {name: i for i, name in enumerate(REASONS)}
+TABLES = ("runs", "timeseries", "samples", "robots")
+
+
+class OutputError(OSError):
+    """The output directory cannot be written."""
+
+
+@dataclass
+class RepRecord:
+    """What one repetition produced. K = n_areas, N = n_robots."""
+
+    end_tick: int
+    reason: int                    # index into REASONS
+    counts: np.ndarray             # [K+1] robots per opinion at the end; counts[K] = undecided
+    events_observed: int           # summed over robots
+    visits: np.ndarray             # [K] visits per area, summed over robots
+    samples_per_area: np.ndarray   # [K] samples per area, summed over robots
+    all_decided_tick: int          # first tick at which no robot was undecided, -1 if never
+    sum_t_obs: float
+    n_t_obs: int
+    sum_t_diss: float
+    n_t_diss: int
+    ts_tick: np.ndarray            # [T] timeseries ticks
+    ts_counts: np.ndarray          # [T, K+1] robots per opinion (last column undecided)
+    ts_events: np.ndarray          # [T] events observed so far
+    samples: dict | None = None    # robot, area, tick, x, from_arrival: arrays [S]
+    robots: dict | None = None     # opinion [N], a, b, events, visits: [N, K]
+
+
+def run_id(point: int, rep: int) -> str:
+    return f"p{point:05d}r{rep:06d}"
+
+
+def param_columns(params: Params) -> dict:
+    """Parameter values as flat columns: lists become a JSON string plus one column each."""
+    cols = {}
+    for name, value in params.to_dict().items():
+        if name == "rates":
+            cols["rates"] = json.dumps(list(value))
+            for k, r in enumerate(value):
+                cols[f"rate_{k}"] = r
+        else:
+            cols[name] = value
+    cols["n_areas"] = params.n_areas
+    cols["correct_area"] = params.correct_area
+    return cols
+
+
+def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    K, N = params.n_areas, params.n_robots
+    correct = params.correct_area
+    rows = []
+    base = param_columns(params)
+    for i, r in enumerate(recs):
+        rep = first_rep + i
+        row = {"run_id": run_id(point, rep), "point": point, "rep": rep, "seed": seed}
+        row.update(base)
+        row["end_tick"] = int(r.end_tick)
+        row["reason"] = REASONS[r.reason]
+        row["accuracy"] = float(r.counts[correct]) / N if correct >= 0 else float("nan")
+        row["frac_undecided"] = float(r.counts[K]) / N
+        for k in range(K):
+            row[f"frac_{k}"] = float(r.counts[k]) / N
+        row["events_observed"] = int(r.events_observed)
+        for k in range(K):
+            row[f"visits_{k}"] = int(r.visits[k])
+        for k in range(K):
+            row[f"samples_{k}"] = int(r.samples_per_area[k])
+        row["all_decided_tick"] = int(r.all_decided_tick) if r.all_decided_tick >= 0 else None
+        row["mean_t_obs"] = r.sum_t_obs / r.n_t_obs if r.n_t_obs else float("nan")
+        row["mean_t_diss"] = r.sum_t_diss / r.n_t_diss if r.n_t_diss else float("nan")
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    df["all_decided_tick"] = df["all_decided_tick"].astype("Int64")
+    return df
+
+
+def _ids(point: int, rep: int, n: int) -> dict:
+    return {"run_id": np.full(n, run_id(point, rep), dtype=object),
+            "point": np.full(n, point, dtype=np.int64), "rep": np.full(n, rep, dtype=np.int64)}
+
+
+def _timeseries_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    K = params.n_areas
+    parts = []
+    for i, r in enumerate(recs):
+        n = len(r.ts_tick)
+        cols = _ids(point, first_rep + i, n)
+        cols["tick"] = np.asarray(r.ts_tick, dtype=np.int64)
+        counts = np.asarray(r.ts_counts, dtype=np.int64).reshape(n, K + 1)
+        cols["n_undecided"] = counts[:, K]
+        for k in range(K):
+            cols[f"n_{k}"] = counts[:, k]
+        cols["events"] = np.asarray(r.ts_events, dtype=np.int64)
+        parts.append(pd.DataFrame(cols))
+    return pd.concat(parts, ignore_index=True)
+
+
+def _samples_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    parts = []
+    for i, r in enumerate(recs):
+        s = r.samples
+        n = len(s["tick"])
+        cols = _ids(point, first_rep + i, n)
+        cols["robot"] = np.asarray(s["robot"], dtype=np.int64)
+        cols["area"] = np.asarray(s["area"], dtype=np.int64)
+        cols["tick"] = np.asarray(s["tick"], dtype=np.int64)
+        cols["x"] = np.asarray(s["x"], dtype=np.float64)
+        cols["from_arrival"] = np.asarray(s["from_arrival"], dtype=bool)
+        parts.append(pd.DataFrame(cols))
+    return pd.concat(parts, ignore_index=True)
+
+
+def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    K, N = params.n_areas, params.n_robots
+    parts = []
+    for i, r in enumerate(recs):
+        s = r.robots
+        cols = _ids(point, first_rep + i, N)
+        cols["robot"] = np.arange(N, dtype=np.int64)
+        cols["opinion"] = np.asarray(s["opinion"], dtype=np.int64)
+        for name, dtype in (("a", np.float64), ("b", np.float64), ("events", np.int64), ("visits", np.int64)):
+            arr = np.asarray(s[name], dtype=dtype).reshape(N, K)
+            for k in range(K):
+                cols[f"{name}_{k}"] = arr[:, k]
+        parts.append(pd.DataFrame(cols))
+    return pd.concat(parts, ignore_index=True)
+
+
+@dataclass
+class Result:
+    """Tables of a batch of runs. ``samples``/``robots`` are None unless requested."""
+
+    params: Params
+    runs: pd.DataFrame
+    timeseries: pd.DataFrame
+    samples: pd.DataFrame | None = None
+    robots: pd.DataFrame | None = None
+    meta: dict = field(default_factory=dict)
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        return {name: getattr(self, name) for name in TABLES if getattr(self, name) is not None}
+
+    def to_parquet(self, out_dir: str | os.PathLike, part: str | None = None) -> Path:
+        """Write each table as a file of the Parquet dataset ``out_dir/<table>/``.
+
+        Files are written under a temporary name and renamed, so a reader never sees a
+        half-written file. ``part`` names the file (default: a fresh unique name).
+        """
+        out = Path(out_dir)
+        part = part or f"part-{uuid.uuid4().hex[:12]}"
+        for name, df in self.tables().items():
+            write_table_atomic(df, out / name / f"{part}.parquet")
+        return out
+
+
+def write_table_atomic(df: pd.DataFrame, path: Path) -> None:
+    """Write ``df`` to ``path`` as Parquet via a temporary file and a rename."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=path.parent)
+    except OSError as e:
+        raise OutputError(f"cannot write to {path.parent}: {e.strerror or e}") from None
+    os.close(fd)
+    try:
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def check_writable(out_dir: str | os.PathLike) -> Path:
+    """Raise OutputError unless ``out_dir`` can be created and written; creates nothing."""
+    out = Path(out_dir)
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise OutputError(f"cannot write to {out}: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write to {out}: {probe} is not writable")
+    return out
+
+
+def build_result(params: Params, recs: list[RepRecord], *, point: int = 0, seed: int = 0,
+                 first_rep: int = 0, meta: dict | None = None) -> Result:
+    """Assemble the tables of SPEC.md section 3 from per-repetition records."""
+    runs = _runs_table(params, point, seed, first_rep, recs)
+    ts = _timeseries_table(params, point, first_rep, recs)
+    samples = _samples_table(point, first_rep, recs) if recs and recs[0].samples is not None else None
+    robots = _robots_table(params, point, first_rep, recs) if recs and recs[0].robots is not None else None
+    return Result(params=params, runs=runs, timeseries=ts, samples=samples, robots=robots, meta=meta or {})
