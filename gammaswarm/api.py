@@ -1,0 +1,55 @@
+"""The Python entry point: ``gammaswarm.simulate``."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from .params import Params, make_params
+from .result import Result, build_result
+from .params import ConfigError
+
+
+def resolve_params(params: Params | dict | None = None, **overrides: Any) -> Params:
+    """Params from a Params object, a dict of parameters, or keyword overrides."""
+    if params is None:
+        return make_params(overrides)
+    if isinstance(params, Params):
+        return params.replace(**overrides) if overrides else params
+    if isinstance(params, dict):
+        return make_params(dict(params) | overrides)
+    raise ConfigError(f"params must be Params or a dict, got {type(params).__name__}")
+
+
+def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 0, point: int = 0,
+             first_rep: int = 0, samples: bool = False, robots: bool = False,
+             engine: str = "fast", **overrides: Any) -> Result:
+    """Run ``reps`` repetitions of one configuration.
+
+    ``params`` is a :class:`Params` (or dict); keyword ``overrides`` change single
+    parameters, e.g. ``simulate(algorithm="dmmd", env="easy", ci_window=0, reps=64)``.
+    Repetition ``r`` (``first_rep <= r < first_rep + reps``) uses the random stream
+    ``SeedSequence(seed, spawn_key=(point, r))``, so any block of repetitions gives the
+    same rows as the whole batch. ``engine="reference"`` runs the slow tick-by-tick twin.
+    Returns a :class:`Result` with ``.runs``, ``.timeseries`` (and ``.samples``,
+    ``.robots`` when asked for) as DataFrames.
+    """
+    p = resolve_params(params, **overrides)
+    for name, value in (("reps", reps), ("seed", seed), ("point", point), ("first_rep", first_rep)):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} must be an integer, got {value!r}")
+    if reps < 1:
+        raise ConfigError(f"reps must be >= 1, got {reps}")
+    if seed < 0 or point < 0 or first_rep < 0:
+        raise ConfigError("seed, point and first_rep must be >= 0")
+    t0 = time.perf_counter()
+    if engine == "fast":
+        from .engine import run_batch
+    elif engine == "reference":
+        from .reference import run_batch
+    else:
+        raise ConfigError(f"engine must be 'fast' or 'reference', got {engine!r}")
+    recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
+                     samples=samples, robots=robots)
+    meta = {"engine": engine, "wall_s": time.perf_counter() - t0}
+    return build_result(p, recs, point=point, seed=seed, first_rep=first_rep, meta=meta)
