@@ -43,7 +43,9 @@ def _p(default: Any, help: str, kind: str | None = None, choices: tuple[str, ...
     return field(default=default, metadata=meta)
 
 
-ALGORITHM_NAMES = ("baseline", "dmmd", "dmmd_sharing", "dmmd_high_prior")
+from .algorithms import ALGORITHMS
+
+ALGORITHM_NAMES = tuple(ALGORITHMS)
 
 
 @dataclass(frozen=True)
@@ -131,13 +133,8 @@ ENVIRONMENTS: dict[str, tuple[float, ...]] = {
     "difficult": (1 / 20000, 1 / 15000),
 }
 
-# Algorithm layer: parameter defaults an algorithm brings (SPEC.md: high prior = dmmd with b=80000).
-ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {
-    "baseline": {},
-    "dmmd": {},
-    "dmmd_sharing": {},
-    "dmmd_high_prior": {"prior_b": 80000.0},
-}
+# Algorithm layer: parameter defaults an algorithm brings (gammaswarm/algorithms.py).
+ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {n: a.defaults for n, a in ALGORITHMS.items()}
 
 # Preset layer: readings of the paper's ambiguous rules. "literal" is SPEC.md section 2 as
 # written; "paper" is the reading chosen by the reproduction study (docs/reproduction.md).

@@ -1,0 +1,477 @@
+"""Render ``results.json`` into ``RESULTS.md`` and the log-log scaling plot.
+
+Targets (issue 5) are judged here, in :data:`TARGETS`; a missed target's row says by how
+much, and the facts that explain it (plus any sentence in :data:`EXPLANATIONS`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from .suite import ALGORITHMS, SPEC_ANCHORS, SIZES
+
+# Hand-written reasons for a missed target, keyed by target id; shown in RESULTS.md.
+EXPLANATIONS: dict[str, str] = {}
+
+COMMAND = "python -m benchmarks"
+
+
+# ----------------------------------------------------------------------------------------
+# formatting
+# ----------------------------------------------------------------------------------------
+
+def _s(x: float | None) -> str:
+    """Seconds, 3 significant digits, in a readable unit."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    if x >= 3600:
+        return f"{x / 3600:.3g} h"
+    if x >= 1:
+        return f"{x:.3g} s"
+    if x >= 1e-3:
+        return f"{x * 1e3:.3g} ms"
+    return f"{x * 1e6:.3g} µs"
+
+
+def _g(x, digits=3) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, int):
+        return f"{x:,}"
+    return f"{x:.{digits}g}"
+
+
+def _e(x) -> str:
+    """Powers of ten as 10^k when exact, else the number."""
+    if isinstance(x, int) and x >= 1000:
+        k = round(math.log10(x))
+        if 10**k == x:
+            return f"10^{k}"
+    return _g(x)
+
+
+def _bytes(x) -> str:
+    if not x:
+        return "n/a"
+    return f"{x / 2**20:,.0f} MiB"
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def _ok(m: dict | None) -> bool:
+    return bool(m) and m.get("status") == "ok"
+
+
+def _why_not(m: dict | None) -> str:
+    if not m:
+        return "not measured"
+    return f"{m.get('status')}: {m.get('reason', '')}"
+
+
+# ----------------------------------------------------------------------------------------
+# targets
+# ----------------------------------------------------------------------------------------
+
+def _scaling_point(M: dict, axis: str, value) -> dict | None:
+    sc = M.get("scaling")
+    if not _ok(sc):
+        return None
+    return next((p for p in sc.get(axis, []) if p["value"] == value), None)
+
+
+def evaluate_targets(results: dict) -> list[dict]:
+    """One row per target: id, what, limit, measured (text), ratio, status, facts."""
+    M = results.get("measurements", {})
+    quick = results.get("mode") == "quick"
+    full = SIZES["full"]
+    rows = []
+
+    def row(tid, what, limit_text, measured, limit, kind, facts, value_text=None, judged=True):
+        """kind 'max': measured must be <= limit; 'min': >= limit."""
+        if measured is None:
+            status, ratio = "not measured", None
+        else:
+            ratio = measured / limit
+            ok = ratio <= 1 if kind == "max" else ratio >= 1
+            status = "PASS" if ok else "MISS"
+            if not ok:
+                by = ratio if kind == "max" else 1 / ratio
+                status = f"MISS (by {by:.2g}x)"
+            if quick or not judged:
+                status = "not judged (quick sizes)" if quick else "not judged"
+        rows.append({"id": tid, "what": what, "limit": limit_text,
+                     "measured": value_text if value_text is not None else
+                     ("n/a" if measured is None else _g(measured)),
+                     "ratio": ratio, "kind": kind, "status": status, "facts": facts,
+                     "explanation": EXPLANATIONS.get(tid, "")})
+
+    # 1. dmmd batch
+    b = M.get("batch")
+    d = b["algorithms"].get("dmmd") if _ok(b) else None
+    facts = ""
+    if d:
+        need = 0.3 / max(d["state_changes"], 1) * 1e9
+        facts = (f"{d['state_changes']:,} state changes at {d['ns_per_change']:.3g} ns each "
+                 f"(engine part {_s(d['engine_median_s'])} of {_s(d['median_s'])}); "
+                 f"0.3 s needs <= {need:.3g} ns per change")
+    row("batch_dmmd", f"{full['batch']['reps']}-rep 10^7-tick dmmd batch (warm)", "< 0.3 s",
+        d["median_s"] if d else None, 0.3, "max", facts or _why_not(b),
+        _s(d["median_s"]) if d else None,
+        judged=bool(d) and d["reps"] == 64 and d["ticks"] == 10**7)
+
+    # 2. paper grid
+    pg = M.get("paper")
+    facts = (f"{pg.get('rows')} runs; peak RSS {_bytes(pg.get('peak_rss_bytes'))} (largest process), "
+             f"{_bytes(pg.get('peak_tree_rss_bytes'))} (process tree)" if _ok(pg) else _why_not(pg))
+    row("paper_grid", "paper grid `sweeps/paper.toml`, wall on all cores", "< 5 s",
+        pg["median_s"] if _ok(pg) else None, 5.0, "max", facts,
+        _s(pg["median_s"]) if _ok(pg) else None, judged=_ok(pg) and not pg.get("reduced_for_quick"))
+
+    # 3. cost per state change, 10^4 vs 50 robots
+    p50, p1e4 = _scaling_point(M, "robots", 50), _scaling_point(M, "robots", 10_000)
+    ratio = p1e4["ns_per_change"] / p50["ns_per_change"] if (p50 and p1e4) else None
+    facts = (f"{p1e4['ns_per_change']:.3g} ns at 10^4 robots vs {p50['ns_per_change']:.3g} ns at 50 "
+             f"(engine time per state change)" if ratio is not None else
+             _why_not(M.get("scaling")) if not _ok(M.get("scaling")) else "no 50 / 10^4 robot points")
+    row("robots_cost_ratio", "cost per robot state change at 10^4 robots / at 50 robots", "<= 3",
+        ratio, 3.0, "max", facts, f"{ratio:.3g}x" if ratio is not None else None)
+
+    # 4. speed-up over the per-tick NumPy baseline
+    bl = M.get("baselines")
+    npb = bl.get("numpy") if _ok(bl) else None
+    sp = None
+    if npb and d and npb.get("extrapolated_batch_s"):
+        sp = npb["extrapolated_batch_s"] / d["median_s"]
+    facts = ""
+    if npb:
+        anchor = SPEC_ANCHORS["numpy_s_per_1e7_ticks_64x50"]
+        facts = (f"NumPy baseline {_s(npb['extrapolated_s_per_horizon'])} per 10^7 ticks of [64, 50] "
+                 f"(SPEC §6 anchor {anchor:.0f} s)")
+        if d:
+            facts += (f"; engine {_s(d['median_s'])}; against the SPEC anchor the speed-up would be "
+                      f"{anchor / d['median_s']:,.0f}x")
+    else:
+        facts = _why_not(bl)
+    row("speedup_numpy", "engine speed-up over the per-tick NumPy baseline (same batch)", ">= 2000x",
+        sp, 2000.0, "min", facts, f"{sp:,.0f}x" if sp is not None else None)
+
+    # 5. first run including compilation
+    c = M.get("compile")
+    if _ok(c) and not c.get("fresh_cache", True):
+        c = dict(c, status="skipped", reason="quick mode runs no cold-cache process")
+    facts = (f"fresh NUMBA_CACHE_DIR; process start to exit running {', '.join(c['algorithms'])} "
+             f"({c['reps']} reps x {_e(c['ticks'])} ticks each): import {_s(c['cold_import_s'])}, "
+             f"first simulate {_s(c['cold_first_call_s'])}" if _ok(c) else _why_not(c))
+    row("first_run", "first run incl. Numba compilation (fresh cache, new process)", "< 20 s",
+        c["cold_process_s"] if _ok(c) else None, 20.0, "max", facts,
+        _s(c["cold_process_s"]) if _ok(c) else None)
+
+    # 6. cache reuse
+    reuse = None
+    if _ok(c) and c["cold_first_call_s"]:
+        reuse = c["warm_first_call_s"] / c["cold_first_call_s"]
+    facts = (f"second process, same cache: first simulate {_s(c['warm_first_call_s'])} "
+             f"(cold {_s(c['cold_first_call_s'])}), process {_s(c['warm_process_s'])}; "
+             f"{c['cache_files']} cache files written" if _ok(c) else _why_not(c))
+    row("cache_reuse", "later processes reuse the compiled cache: warm first call / cold first call",
+        "<= 0.25", reuse, 0.25, "max", facts, f"{reuse:.2g}" if reuse is not None else None)
+    if _ok(c) and not c["cache_files"] and not quick:
+        rows[-1]["status"] = "MISS (no cache files)"
+        rows[-1]["facts"] += "; no .nbi/.nbc files were written, so nothing is reused"
+    return rows
+
+
+# ----------------------------------------------------------------------------------------
+# markdown
+# ----------------------------------------------------------------------------------------
+
+def render_markdown(results: dict, png_name: str | None) -> str:
+    M = results.get("measurements", {})
+    mach = results.get("machine", {})
+    quick = results.get("mode") == "quick"
+    out = ["# gammaswarm benchmarks", ""]
+    out.append(f"Regenerate with `{COMMAND}` from the repository root (about 10 to 15 minutes on the "
+               f"machine below; `{COMMAND} --only NAME[,NAME]` refreshes part of it, "
+               f"`{COMMAND} --quick` checks that the suite runs and writes to a temporary directory). "
+               "Raw numbers: `benchmarks/results.json`.")
+    out.append("")
+    if quick:
+        out += ["> **Quick mode**: tiny sizes, to check that the suite runs. These timings say nothing "
+                "about the targets.", ""]
+    v = mach.get("versions", {})
+    out += ["## Machine", "",
+            _table(["item", "value"], [
+                ["CPU", f"{mach.get('cpu_model')} ({mach.get('cpu_count')} logical cores)"],
+                ["memory", f"{mach.get('mem_total_gib')} GiB"],
+                ["OS", mach.get("platform")],
+                ["Python / NumPy / Numba / SciPy / pandas",
+                 f"{mach.get('python')} / {v.get('numpy')} / {v.get('numba')} / {v.get('scipy')} / {v.get('pandas')}"],
+                ["Numba threads", mach.get("numba_threads")],
+                ["load average at start / end",
+                 f"{_load(mach.get('loadavg_start'))} / {_load(mach.get('loadavg_end'))} (shared machine)"],
+                ["git commit", f"{mach.get('git_commit')}{' (uncommitted changes)' if mach.get('git_dirty') else ''}"],
+                ["run", f"{results.get('started')}, {results.get('mode')} mode, {_s(results.get('elapsed_s'))}"],
+            ]), ""]
+
+    # targets
+    rows = evaluate_targets(results)
+    out += ["## Targets", "", "Two-core machine, warm cache unless stated. Ratio = measured / limit.", ""]
+    out.append(_table(["target", "limit", "measured", "ratio", "status", "facts"],
+                      [[r["what"], r["limit"], r["measured"],
+                        "n/a" if r["ratio"] is None else f"{r['ratio']:.3g}", r["status"],
+                        r["facts"] + (f". {r['explanation']}" if r["explanation"] else "")]
+                       for r in rows]))
+    out.append("")
+    missed = [r for r in rows if r["status"].startswith("MISS")]
+    if missed:
+        out += ["### Missed targets", ""]
+        for r in missed:
+            out.append(f"- **{r['what']}**: {r['measured']} against {r['limit']}, {r['status'].lower()}. "
+                       f"{r['facts']}." + (f" {r['explanation']}" if r["explanation"] else ""))
+        out.append("")
+
+    out += _section_batch(M.get("batch"))
+    out += _section_paper(M.get("paper"))
+    out += _section_scaling(M.get("scaling"), png_name)
+    out += _section_compile(M.get("compile"))
+    out += _section_baselines(M.get("baselines"), M.get("batch"))
+    out += _section_method(results)
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _load(x) -> str:
+    return "n/a" if not x else ", ".join(f"{v:.2f}" for v in x)
+
+
+def _section_batch(b) -> list[str]:
+    out = ["## Batch of each algorithm", ""]
+    if not _ok(b):
+        return out + [f"Not measured ({_why_not(b)}).", ""]
+    out.append(f"{b['reps']} repetitions x {_e(b['ticks'])} ticks, `termination = \"none\"`, easy "
+               "environment, 50 robots. Wall = `gammaswarm.simulate` end to end (engine and the "
+               "pandas tables); engine = the engine's part (`result.meta['wall_s']`).")
+    out.append("")
+    rows = []
+    for alg in ALGORITHMS:
+        m = b["algorithms"].get(alg)
+        if not m:
+            continue
+        rows.append([f"`{alg}`", _s(m["median_s"]), _s(m["engine_median_s"]),
+                     f"{_s(min(m['times_s']))} to {_s(max(m['times_s']))}", m["repeats"],
+                     f"{m['state_changes']:,}" + ("" if m["state_changes_exact"] else " (est.)"),
+                     _g(m["ns_per_change"]), f"{m['rep_ticks_per_s']:.3g}"])
+    out.append(_table(["algorithm", "wall (median)", "engine (median)", "range", "repeats",
+                       "state changes", "ns / state change", "rep-ticks / s"], rows))
+    return out + [""]
+
+
+def _section_paper(pg) -> list[str]:
+    out = ["## Paper grid", ""]
+    if not _ok(pg):
+        return out + [f"Not measured ({_why_not(pg)}).", ""]
+    out.append(f"`gammaswarm sweep {pg['file']} --out TMP{' ' + ' '.join(pg['sweep_args']) if pg['sweep_args'] else ''}`"
+               f" as a subprocess on {pg['cpu_count']} cores, a fresh output directory each time"
+               + (" (quick mode: a copy with reps and max_ticks made tiny)" if pg.get("reduced_for_quick") else "")
+               + ". Peak memory: `ru_maxrss` of the command (largest single process) and the peak summed "
+               "RSS of its process tree (psutil, sampled every 20 ms).")
+    out.append("")
+    out.append(_table(["runs written", "warm-up", "wall (median)", "repeats", "peak RSS (largest process)",
+                       "peak RSS (process tree)"],
+                      [[pg.get("rows"), _s(pg["warmup_s"]), _s(pg["median_s"]), len(pg["runs"]) - 1,
+                        _bytes(pg.get("peak_rss_bytes")), _bytes(pg.get("peak_tree_rss_bytes"))]]))
+    return out + [""]
+
+
+AXIS_TITLES = {"reps": "repetitions", "robots": "robots", "ticks": "ticks", "areas": "areas"}
+
+
+def _section_scaling(sc, png_name) -> list[str]:
+    out = ["## Scaling", ""]
+    if not _ok(sc):
+        return out + [f"Not measured ({_why_not(sc)}).", ""]
+    out.append("`dmmd`, `termination = \"none\"`, one axis varied at a time. Cost per state change = "
+               "engine time / robot state changes. With more than two areas the rates run evenly from "
+               "1/20000 (the safest) to 1/10000.")
+    out.append("")
+    if png_name:
+        out += [f"![log-log scaling]({png_name})", ""]
+    for axis in ("reps", "robots", "ticks", "areas"):
+        pts = sc.get(axis, [])
+        if not pts:
+            continue
+        out.append(f"### {AXIS_TITLES[axis].capitalize()}")
+        out.append("")
+        rows = [[_e(p["value"]), p["reps"], _e(p["robots"]), _e(p["ticks"]), p["areas"], _s(p["median_s"]),
+                 _s(p["engine_median_s"]), f"{p['state_changes']:,}", _g(p["ns_per_change"]),
+                 f"{p['rep_ticks_per_s']:.3g}"] for p in pts]
+        out.append(_table(["value", "reps", "robots", "ticks", "areas", "wall", "engine", "state changes",
+                           "ns / change", "rep-ticks / s"], rows))
+        out.append("")
+    return out
+
+
+def _section_compile(c) -> list[str]:
+    out = ["## Compilation and cache", ""]
+    if not _ok(c):
+        return out + [f"Not measured ({_why_not(c)}).", ""]
+    out.append(f"A new Python process with an empty `NUMBA_CACHE_DIR` imports gammaswarm and runs "
+               f"`simulate` for {', '.join(f'`{a}`' for a in c['algorithms'])} ({c['reps']} reps x "
+               f"{_e(c['ticks'])} ticks each); a second process with the same cache directory does the same. "
+               f"Medians of {len(c['runs'])} such pairs.")
+    out.append("")
+    if not c.get("fresh_cache", True):
+        out += ["Quick mode: no cold-cache process; one process on the default Numba cache.", ""]
+    out.append(_table(["process", "process wall", "import", "first simulate", "cache files after"],
+                      [["cold (empty cache)", _s(c["cold_process_s"]), _s(c["cold_import_s"]),
+                        _s(c["cold_first_call_s"]), _g(c["cache_files"])],
+                       ["warm (same cache)", _s(c["warm_process_s"]), _s(c["warm_import_s"]),
+                        _s(c["warm_first_call_s"]), ""]]))
+    return out + [""]
+
+
+def _section_baselines(bl, batch) -> list[str]:
+    out = ["## Per-tick baselines", ""]
+    if not _ok(bl):
+        return out + [f"Not measured ({_why_not(bl)}).", ""]
+    H = bl["horizon"]
+    out.append(
+        "The same DMMD model (`benchmarks/baselines.py`) written the per-tick way, run in this process on "
+        f"a slice of ticks from the start of a run and extrapolated linearly to {_e(H)} ticks: the per-tick "
+        "work is the same at every tick (all timers decremented and compared, a Poisson draw per area), "
+        "and the slices span about three nest-area-nest trips, so the rarer per-transition work "
+        "(votes, belief updates, `gammaincinv`) is sampled too.")
+    out.append("")
+    out.append("- **NumPy**: one `[reps, robots]` batch; every tick whole-array timer updates and "
+               "Poisson counts for each `[rep, area]`; robots whose state ends are updated through masks, "
+               "the credible interval computed with `scipy.special.gammaincinv` on the masked subset.")
+    out.append("- **pure Python**: robot objects, a loop over all robots every tick (the original "
+               "simulator's way, without physics or drawing); repetitions run one after another, so a "
+               f"{bl['batch_reps']}-rep batch costs {bl['batch_reps']} runs.")
+    out.append("")
+    d = batch["algorithms"].get("dmmd") if _ok(batch) else None
+    eng = d["median_s"] if d else None
+    rows = []
+    anchors = {"numpy": SPEC_ANCHORS["numpy_s_per_1e7_ticks_64x50"],
+               "python": SPEC_ANCHORS["python_s_per_1e7_tick_run"]}
+    for name in ("numpy", "python"):
+        m = bl.get(name)
+        if not m:
+            continue
+        batch_s = m["extrapolated_batch_s"]
+        rows.append([name, f"[{m['reps']}, {m['robots']}]", _e(m["slice_ticks"]), _s(m["median_s"]),
+                     f"{m['s_per_tick'] * 1e6:.3g} µs", _g(m["ns_per_change"]),
+                     _s(m["extrapolated_s_per_horizon"]),
+                     _s(anchors[name]) + (" per [64, 50] batch" if name == "numpy" else " per run"),
+                     _s(batch_s), _s(eng),
+                     f"{batch_s / eng:,.0f}x" if (batch_s and eng) else "n/a"])
+    out.append(_table(["baseline", "shape", "slice ticks", "slice time", "per tick", "ns / state change",
+                       f"per {_e(H)} ticks (extrap.)", "SPEC §6 anchor",
+                       f"{bl['batch_reps']}-rep {_e(H)}-tick batch (extrap.)", "engine, same batch",
+                       "speed-up"], rows))
+    out.append("")
+    out.append("Our baselines come out faster than the SPEC §6 anchors: they skip the transition code "
+               "on ticks where no timer expires and touch robots only on ticks with an event, so what "
+               "remains per tick is a handful of whole-array operations (NumPy) or one pass over the "
+               "robots (Python). A less careful per-tick code that applies every masked update every "
+               "tick would be slower, and the speed-ups larger.")
+    return out + [""]
+
+
+def _section_method(results) -> list[str]:
+    M = results.get("measurements", {})
+    exact = None
+    b = M.get("batch")
+    if _ok(b):
+        exact = all(m["state_changes_exact"] for m in b["algorithms"].values())
+    out = ["## Method", ""]
+    out.append("- Each timing is the median of several repeats after a warm-up call (the warm-up also "
+               "loads or compiles the kernels); slow points get fewer repeats to bound the suite's time.")
+    out.append("- Robot state changes: " + (
+        "the engine's exact counter." if exact else
+        "estimated as 4 x completed visits (Nesting, Leaving, Measuring, Returning) + robot observations "
+        "of events (`benchmarks.suite.state_changes`); the engine does not report an exact count yet."))
+    out.append("- The machine is shared with other work; see the load averages above.")
+    return out + [""]
+
+
+# ----------------------------------------------------------------------------------------
+# plot
+# ----------------------------------------------------------------------------------------
+
+def render_plot(results: dict, path: Path) -> bool:
+    """Log-log plot of engine time and cost per state change along each scaling axis."""
+    sc = results.get("measurements", {}).get("scaling")
+    if not _ok(sc):
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    compact = FuncFormatter(lambda v, _: f"{v:.2g}")
+
+    def style(ax, x):
+        ax.xaxis.set_major_locator(FixedLocator(x))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _e(int(round(v)))))
+        ax.yaxis.set_minor_formatter(compact)
+        ax.yaxis.set_major_formatter(compact)
+        ax.tick_params(axis="y", which="minor", labelsize=7)
+        ax.grid(True, which="both", alpha=0.3)
+
+    axes_names = [a for a in ("reps", "robots", "ticks", "areas") if sc.get(a)]
+    fig, axs = plt.subplots(2, len(axes_names), figsize=(3.2 * len(axes_names), 5.6), squeeze=False)
+    for j, axis in enumerate(axes_names):
+        pts = sc[axis]
+        x = [p["value"] for p in pts]
+        t = [p["engine_median_s"] if p["engine_median_s"] is not None else p["median_s"] for p in pts]
+        c = [p["ns_per_change"] for p in pts]
+        ax = axs[0][j]
+        ax.loglog(x, t, "o-", label="engine time")
+        ax.loglog(x, [t[0] * xi / x[0] for xi in x], ":", color="grey", label="slope 1")
+        ax.set_title(AXIS_TITLES[axis])
+        ax.set_ylabel("engine seconds" if j == 0 else "")
+        style(ax, x)
+        if j == 0:
+            ax.legend(fontsize=8)
+        ax = axs[1][j]
+        ax.loglog(x, c, "s-", color="C1")
+        ax.set_xlabel(AXIS_TITLES[axis])
+        ax.set_ylabel("ns per state change" if j == 0 else "")
+        style(ax, x)
+    fig.suptitle("gammaswarm engine scaling (dmmd, termination none)"
+                 + (" [quick mode]" if results.get("mode") == "quick" else ""))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def write_report(results: dict, out_md: Path) -> dict[str, Path]:
+    """Write RESULTS.md, results.json and scaling.png into ``out_md``'s directory."""
+    out_md = Path(out_md)
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    png = out_md.parent / "scaling.png"
+    js = out_md.parent / "results.json"
+    have_png = render_plot(results, png)
+    js.write_text(json.dumps(results, indent=1, default=_json_default) + "\n")
+    out_md.write_text(render_markdown(results, png.name if have_png else None))
+    return {"markdown": out_md, "json": js, **({"png": png} if have_png else {})}
+
+
+def _json_default(o):
+    try:
+        import numpy as np
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+    except ImportError:
+        pass
+    raise TypeError(type(o).__name__)

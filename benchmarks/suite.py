@@ -1,0 +1,612 @@
+"""The measurements of the benchmark suite (issue 5).
+
+Every measurement is a function ``measure_<name>(cfg) -> dict`` whose result is plain
+JSON; :func:`run_suite` runs the selected ones and returns the ``results.json`` payload
+that ``benchmarks/report.py`` renders. Timings are medians of several repeats after a
+warm-up (``time_call``); slow measurements get fewer repeats (``budget_s``).
+
+Sizes live in :data:`SIZES`; ``quick`` only checks that the suite still runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+ALGORITHMS = ("baseline", "dmmd", "dmmd_sharing", "dmmd_high_prior")
+MEASUREMENTS = ("batch", "paper", "scaling", "compile", "baselines")
+
+# SPEC.md section 6 anchors (seconds per 10^7 ticks), shown beside our own baselines.
+SPEC_ANCHORS = {"numpy_s_per_1e7_ticks_64x50": 600.0, "python_s_per_1e7_tick_run": 60.0}
+
+# Extra arguments for `gammaswarm sweep` (e.g. ["--workers", "2"]) if its defaults
+# do not already use every core.
+PAPER_SWEEP_ARGS: list[str] = ["--quiet"]
+
+SIZES: dict[str, dict[str, Any]] = {
+    "full": {
+        "batch": {"reps": 64, "ticks": 10**7, "repeats": 5, "budget_s": 90},
+        "paper": {"repeats": 3, "budget_s": 120, "timeout_s": 900},
+        "scaling": {
+            "repeats": 3, "budget_s": 40,
+            # one axis varies, the others stay at the axis' base point
+            "reps": {"values": [1, 4, 16, 64, 256, 1024, 4096], "robots": 50, "ticks": 10**6, "areas": 2},
+            # ticks = min(1e7, 1e10 / robots) keeps the 10^4-robot point near 1e10 robot-ticks
+            "robots": {"values": [10, 50, 200, 1000, 10_000], "reps": 8, "ticks": "1e10/robots",
+                       "areas": 2},
+            "ticks": {"values": [10**5, 10**6, 10**7, 10**8], "reps": 8, "robots": 50, "areas": 2},
+            "areas": {"values": [2, 4, 8, 16], "reps": 8, "robots": 50, "ticks": 10**7},
+        },
+        "compile": {"repeats": 3, "reps": 2, "ticks": 10**5, "algorithms": list(ALGORITHMS),
+                    "timeout_s": 600, "fresh_cache": True},
+        "baselines": {"repeats": 3, "numpy_reps": 64, "robots": 50, "numpy_ticks": 10**5,
+                      "python_ticks": 2 * 10**5, "horizon": 10**7, "batch_reps": 64},
+    },
+    "quick": {
+        "batch": {"reps": 2, "ticks": 10**4, "repeats": 2, "budget_s": 5},
+        "paper": {"repeats": 1, "budget_s": 5, "timeout_s": 120},
+        "scaling": {
+            "repeats": 1, "budget_s": 2,
+            "reps": {"values": [1, 4], "robots": 10, "ticks": 10**4, "areas": 2},
+            "robots": {"values": [10, 50], "reps": 2, "ticks": 10**4, "areas": 2},
+            "ticks": {"values": [10**3, 10**4], "reps": 2, "robots": 10, "areas": 2},
+            "areas": {"values": [2, 3], "reps": 2, "robots": 10, "ticks": 10**4},
+        },
+        # quick: no cold compile (it alone can exceed a minute); one process on the default cache
+        "compile": {"repeats": 1, "reps": 1, "ticks": 10**3, "algorithms": ["dmmd"], "timeout_s": 300,
+                    "fresh_cache": False},
+        "baselines": {"repeats": 1, "numpy_reps": 4, "robots": 10, "numpy_ticks": 2000,
+                      "python_ticks": 2000, "horizon": 10**7, "batch_reps": 64},
+    },
+}
+
+
+@dataclass
+class Config:
+    quick: bool = False
+    only: tuple[str, ...] = MEASUREMENTS
+    log: Callable[[str], None] = field(default=lambda msg: print(msg, file=sys.stderr, flush=True))
+
+    @property
+    def mode(self) -> str:
+        return "quick" if self.quick else "full"
+
+    @property
+    def sizes(self) -> dict[str, Any]:
+        return SIZES[self.mode]
+
+
+# ----------------------------------------------------------------------------------------
+# helpers
+# ----------------------------------------------------------------------------------------
+
+def state_changes(result) -> int:
+    """Robot state changes processed for a Result.
+
+    Uses an exact counter when the engine provides one (a ``state_changes`` column in
+    ``result.runs`` or ``result.meta["state_changes"]``); otherwise estimates it as
+    4 transitions per completed visit (Nesting->Leaving->Measuring->Returning->Nesting)
+    plus one per robot observation of an event.
+    """
+    runs = result.runs
+    if "state_changes" in runs.columns:
+        return int(runs["state_changes"].sum())
+    if "state_changes" in getattr(result, "meta", {}):
+        return int(result.meta["state_changes"])
+    visit_cols = [c for c in runs.columns if c.startswith("visits_")]
+    return int(4 * runs[visit_cols].to_numpy().sum() + runs["events_observed"].sum())
+
+
+def state_changes_exact(result) -> bool:
+    return "state_changes" in result.runs.columns or "state_changes" in getattr(result, "meta", {})
+
+
+def engine_status() -> tuple[bool, str]:
+    """Whether the compiled engine can be imported (``gammaswarm.engine.run_batch``)."""
+    try:
+        from gammaswarm.engine import run_batch  # noqa: F401
+    except Exception as e:  # ImportError, or an error inside the engine package
+        return False, f"gammaswarm.engine.run_batch is not importable ({type(e).__name__}: {e})"
+    return True, "ok"
+
+
+def time_call(fn: Callable[[], Any], repeats: int, warmup: int | Callable[[], Any] = 1,
+              budget_s: float | None = None) -> dict:
+    """Warm up, then time ``repeats`` calls; returns times, median and the last value.
+
+    ``warmup`` is a number of calls of ``fn`` or a separate (cheaper) warm-up callable.
+    When ``budget_s`` is set and the warm-up shows that ``repeats`` calls would exceed
+    it, fewer repeats are made (at least 1).
+    """
+    warm_times = []
+    warm_fns = [warmup] if callable(warmup) else [fn] * int(warmup)
+    for w in warm_fns:
+        t0 = time.perf_counter()
+        w()
+        warm_times.append(time.perf_counter() - t0)
+    times, values = [], []
+    for i in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        values.append(fn())
+        times.append(time.perf_counter() - t0)
+        if budget_s is not None and sum(times) + (sum(times) / len(times)) > budget_s:
+            break
+    return {"times_s": times, "median_s": statistics.median(times), "min_s": min(times),
+            "warmup_s": warm_times, "values": values}
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def _simulate_timed(params, reps: int, seed: int = 1):
+    """Run simulate; return (wall end-to-end, engine seconds from meta, Result)."""
+    from gammaswarm import simulate
+    t0 = time.perf_counter()
+    res = simulate(params, reps=reps, seed=seed)
+    wall = time.perf_counter() - t0
+    return wall, res.meta.get("wall_s"), res
+
+
+def _measure_simulate(params, reps: int, repeats: int, budget_s: float | None, warmup="same") -> dict:
+    """Median wall time of ``simulate`` (end-to-end, incl. building the tables) and of
+    the engine part (``result.meta['wall_s']``), with the state-change count."""
+    from gammaswarm import simulate
+    if warmup == "same":
+        warm = 1
+    else:  # same shapes, few ticks: triggers compilation/allocation paths cheaply
+        small = params.replace(max_ticks=min(params.max_ticks, 10_000))
+        warm = lambda: simulate(small, reps=reps, seed=2)  # noqa: E731
+    box = {}
+
+    def once():
+        wall, eng, res = _simulate_timed(params, reps)
+        box["res"] = res
+        return wall, eng
+
+    tc = time_call(once, repeats, warmup=warm, budget_s=budget_s)
+    res = box["res"]
+    walls = [v[0] for v in tc["values"]]
+    engs = [v[1] for v in tc["values"]]
+    n_changes = state_changes(res)
+    eng_med = _median(engs)
+    wall_med = statistics.median(walls)
+    return {
+        "reps": reps, "robots": params.n_robots, "ticks": params.max_ticks, "areas": params.n_areas,
+        "algorithm": params.algorithm, "repeats": len(walls), "times_s": walls, "median_s": wall_med,
+        "engine_times_s": engs, "engine_median_s": eng_med, "warmup_s": tc["warmup_s"],
+        "state_changes": n_changes, "state_changes_exact": state_changes_exact(res),
+        "ns_per_change": 1e9 * (eng_med if eng_med is not None else wall_med) / max(n_changes, 1),
+        "ns_per_change_wall": 1e9 * wall_med / max(n_changes, 1),
+        "rep_ticks_per_s": reps * params.max_ticks / wall_med,
+        "end_tick_median": float(res.runs["end_tick"].median()),
+    }
+
+
+def _rates_for(areas: int) -> list[float]:
+    """``areas`` hazard rates from 1/20000 (the unique safest) to 1/10000."""
+    return [float(r) for r in np.linspace(1 / 20000, 1 / 10000, areas)]
+
+
+# ----------------------------------------------------------------------------------------
+# measurements
+# ----------------------------------------------------------------------------------------
+
+def measure_batch(cfg: Config) -> dict:
+    """A ``reps``-repetition, ``ticks``-tick batch (termination none) of every algorithm."""
+    from gammaswarm.params import make_params
+    s = cfg.sizes["batch"]
+    out = {"reps": s["reps"], "ticks": s["ticks"], "algorithms": {}}
+    for alg in ALGORITHMS:
+        cfg.log(f"  batch: {alg}, {s['reps']} reps x {s['ticks']:.0e} ticks")
+        p = make_params(algorithm=alg, env="easy", termination="none", max_ticks=s["ticks"])
+        out["algorithms"][alg] = _measure_simulate(p, s["reps"], s["repeats"], s["budget_s"])
+    return out
+
+
+def measure_scaling(cfg: Config) -> dict:
+    """Wall time and cost per state change along four axes, the others held fixed."""
+    from gammaswarm.params import make_params
+    s = cfg.sizes["scaling"]
+    out = {}
+    for axis in ("reps", "robots", "ticks", "areas"):
+        spec = s[axis]
+        points = []
+        for v in spec["values"]:
+            pt = {k: spec[k] for k in ("reps", "robots", "ticks", "areas") if k in spec}
+            pt[axis] = v
+            if pt["ticks"] == "1e10/robots":
+                pt["ticks"] = int(min(10**7, 10**10 // pt["robots"]))
+            cfg.log(f"  scaling {axis}={v}: reps {pt['reps']}, robots {pt['robots']}, "
+                    f"ticks {pt['ticks']:.0e}, areas {pt['areas']}")
+            p = make_params(algorithm="dmmd", rates=_rates_for(pt["areas"]), termination="none",
+                            n_robots=pt["robots"], max_ticks=pt["ticks"])
+            m = _measure_simulate(p, pt["reps"], s["repeats"], s["budget_s"], warmup="small")
+            m["axis"], m["value"] = axis, v
+            points.append(m)
+        out[axis] = points
+    return out
+
+
+_COMPILE_SCRIPT = textwrap.dedent("""
+    import json, sys, time
+    t0 = time.perf_counter()
+    from gammaswarm import simulate
+    t1 = time.perf_counter()
+    calls = {}
+    for alg in sys.argv[3].split(","):
+        s = time.perf_counter()
+        simulate(algorithm=alg, reps=int(sys.argv[1]), max_ticks=int(sys.argv[2]), termination="none", seed=1)
+        calls[alg] = time.perf_counter() - s
+    print(json.dumps({"import_s": t1 - t0, "calls_s": calls, "total_in_process_s": time.perf_counter() - t0}))
+""")
+
+
+def _cache_files(d: Path) -> int:
+    return sum(1 for f in d.rglob("*") if f.suffix in (".nbi", ".nbc"))
+
+
+def measure_compile(cfg: Config) -> dict:
+    """First run in a fresh process with an empty NUMBA_CACHE_DIR (compilation included),
+    then a second process with the same cache directory (the warm-cache time).
+
+    Without ``fresh_cache`` (quick mode) only the warm process runs, on the default cache.
+    """
+    s = cfg.sizes["compile"]
+    algs = ",".join(s["algorithms"])
+    fresh = s["fresh_cache"]
+    pairs = []
+    for i in range(s["repeats"]):
+        cache = Path(tempfile.mkdtemp(prefix="gs-numba-cache-"))
+        try:
+            env = dict(os.environ, NUMBA_CACHE_DIR=str(cache)) if fresh else None
+            pair = {}
+            for kind in (("cold", "warm") if fresh else ("warm",)):
+                cfg.log(f"  compile: {kind} process {i + 1}/{s['repeats']}")
+                cmd = [sys.executable, "-c", _COMPILE_SCRIPT, str(s["reps"]), str(s["ticks"]), algs]
+                r = run_tracked(cmd, env=env, timeout=s["timeout_s"])
+                if r["returncode"] != 0:
+                    return {"status": "failed", "reason": f"{kind} process exited {r['returncode']}",
+                            "stderr_tail": r["stderr"][-2000:]}
+                info = json.loads(r["stdout"].strip().splitlines()[-1])
+                info["process_wall_s"] = r["wall_s"]
+                info["first_call_s"] = info["calls_s"][s["algorithms"][0]]
+                info["cache_files"] = _cache_files(cache) if fresh else None
+                pair[kind] = info
+            pairs.append(pair)
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+    med = lambda kind, key: _median([p[kind][key] for p in pairs if kind in p])  # noqa: E731
+    return {"status": "ok", "reps": s["reps"], "ticks": s["ticks"], "algorithms": s["algorithms"],
+            "fresh_cache": fresh, "runs": pairs,
+            "cold_process_s": med("cold", "process_wall_s"), "warm_process_s": med("warm", "process_wall_s"),
+            "cold_first_call_s": med("cold", "first_call_s"), "warm_first_call_s": med("warm", "first_call_s"),
+            "cold_import_s": med("cold", "import_s"), "warm_import_s": med("warm", "import_s"),
+            "cache_files": pairs[-1]["cold"]["cache_files"] if (pairs and fresh) else None}
+
+
+def _sweep_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-c", "from gammaswarm.cli import main; main()", "sweep", *args]
+
+
+def _write_toml(data: dict, path: Path) -> None:
+    """Minimal TOML writer (tables, arrays and scalars) for the reduced quick sweep."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            if v and all(isinstance(x, dict) for x in v):
+                raise TypeError("array of tables")
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        raise TypeError(type(v).__name__)
+
+    lines: list[str] = []
+
+    def table(d: dict, prefix: str):
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)
+                   and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))}
+        if prefix and scalars:
+            lines.append(f"[{prefix}]")
+        for k, v in scalars.items():
+            lines.append(f"{json.dumps(k)} = {val(v)}")
+        for k, v in d.items():
+            name = f"{prefix}.{json.dumps(k)}" if prefix else json.dumps(k)
+            if isinstance(v, dict):
+                table(v, name)
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                for item in v:
+                    lines.append(f"[[{name}]]")
+                    for kk, vv in item.items():
+                        lines.append(f"{json.dumps(kk)} = {val(vv)}")
+    table(data, "")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _shrink(obj, reps: int, ticks: int):
+    """Copy of a sweep description with every reps/max_ticks setting made tiny."""
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            if k in ("reps", "repetitions") and isinstance(v, int):
+                out[k] = min(v, reps)
+            elif k == "max_ticks" and isinstance(v, int):
+                out[k] = min(v, ticks)
+            elif k == "max_ticks" and isinstance(v, list):
+                out[k] = sorted({min(x, ticks) for x in v})
+            else:
+                out[k] = _shrink(v, reps, ticks)
+        return out
+    if isinstance(obj, list):
+        return [_shrink(x, reps, ticks) for x in obj]
+    return obj
+
+
+def measure_paper(cfg: Config) -> dict:
+    """Wall time and peak memory of ``gammaswarm sweep sweeps/paper.toml`` (subprocess)."""
+    import tomllib
+    s = cfg.sizes["paper"]
+    toml = REPO / "sweeps" / "paper.toml"
+    if not toml.exists():
+        return {"status": "skipped", "reason": f"{toml.relative_to(REPO)} does not exist yet"}
+    probe = run_tracked(_sweep_cmd("--help"), timeout=120)
+    if probe["returncode"] != 0:
+        return {"status": "skipped", "reason": "`gammaswarm sweep` is not available "
+                f"(exit {probe['returncode']}): {probe['stderr'].strip().splitlines()[-1:] or ''}"}
+    tmp = Path(tempfile.mkdtemp(prefix="gs-bench-sweep-"))
+    try:
+        sweep_file = toml
+        if cfg.quick:
+            # a reduced copy: the quick mode checks that the sweep runs, not its timing
+            data = _shrink(tomllib.loads(toml.read_text()), reps=2, ticks=10_000)
+            sweep_file = tmp / "paper_quick.toml"
+            _write_toml(data, sweep_file)
+        with open(sweep_file, "rb") as f:
+            desc = tomllib.load(f)
+        runs = []
+        for i in range(1 + s["repeats"]):           # the first is the warm-up
+            out_dir = tmp / f"out{i}"
+            label = "warm-up" if i == 0 else f"run {i}/{s['repeats']}"
+            cfg.log(f"  paper grid: {label}")
+            r = run_tracked(_sweep_cmd(str(sweep_file), "--out", str(out_dir), *PAPER_SWEEP_ARGS),
+                            timeout=s["timeout_s"], cwd=REPO)
+            if r["returncode"] != 0:
+                return {"status": "failed", "reason": f"sweep exited {r['returncode']}",
+                        "stderr_tail": r["stderr"][-2000:], "cmd": r["cmd"]}
+            n_runs = _count_rows(out_dir / "runs")
+            runs.append({"wall_s": r["wall_s"], "maxrss_bytes": r["maxrss_bytes"],
+                         "peak_tree_rss_bytes": r["peak_tree_rss_bytes"], "rows": n_runs})
+            shutil.rmtree(out_dir, ignore_errors=True)
+            if i >= 1 and sum(x["wall_s"] for x in runs[1:]) > s["budget_s"]:
+                break
+        timed = runs[1:]
+        return {"status": "ok", "file": str(toml.relative_to(REPO)), "reduced_for_quick": cfg.quick,
+                "description": _describe_sweep(desc), "runs": runs,
+                "median_s": statistics.median(x["wall_s"] for x in timed),
+                "warmup_s": runs[0]["wall_s"],
+                "peak_rss_bytes": max((x["maxrss_bytes"] or 0) for x in runs),
+                "peak_tree_rss_bytes": max((x["peak_tree_rss_bytes"] or 0) for x in runs) or None,
+                "rows": timed[-1]["rows"], "cpu_count": os.cpu_count(),
+                "sweep_args": PAPER_SWEEP_ARGS}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _describe_sweep(desc: dict) -> str:
+    keys = ", ".join(list(desc)[:8])
+    return f"top-level keys: {keys}"
+
+
+def _count_rows(dataset: Path) -> int | None:
+    try:
+        import pyarrow.parquet as pq
+        files = sorted(dataset.rglob("*.parquet"))
+        return sum(pq.ParquetFile(f).metadata.num_rows for f in files) if files else None
+    except Exception:
+        return None
+
+
+def measure_baselines(cfg: Config) -> dict:
+    """The two per-tick baselines on a slice of ticks, extrapolated linearly."""
+    from gammaswarm.params import make_params
+    from .baselines import run_numpy, run_python
+    s = cfg.sizes["baselines"]
+    H = s["horizon"]
+    p = make_params(algorithm="dmmd", env="easy", termination="none", max_ticks=H, n_robots=s["robots"])
+    out = {"horizon": H, "batch_reps": s["batch_reps"], "robots": s["robots"]}
+    specs = (("numpy", lambda: run_numpy(p, reps=s["numpy_reps"], ticks=s["numpy_ticks"], seed=1),
+              s["numpy_reps"], s["numpy_ticks"]),
+             ("python", lambda: run_python(p, ticks=s["python_ticks"], seed=1), 1, s["python_ticks"]))
+    for name, fn, reps, ticks in specs:
+        cfg.log(f"  baseline {name}: {reps} reps x {s['robots']} robots, {ticks:.0e}-tick slice")
+        warm_ticks = max(ticks // 10, 100)
+        warm = (lambda: run_numpy(p, reps=reps, ticks=warm_ticks, seed=2)) if name == "numpy" else \
+               (lambda: run_python(p, ticks=warm_ticks, seed=2))
+        tc = time_call(fn, s["repeats"], warmup=warm)
+        st = tc["values"][-1]
+        walls = [v.wall_s for v in tc["values"]]          # loop time only, as measured inside
+        per_tick = statistics.median(walls) / st.ticks
+        per_run = per_tick * H                             # one batch of `reps` reps for H ticks
+        batch = per_run * (s["batch_reps"] / reps)         # python: reps run one after another
+        if name == "numpy" and reps != s["batch_reps"]:
+            batch = None                                   # a different batch shape is not scaled
+        out[name] = {"reps": reps, "robots": s["robots"], "slice_ticks": st.ticks, "times_s": walls,
+                     "median_s": statistics.median(walls), "s_per_tick": per_tick,
+                     "extrapolated_s_per_horizon": per_run, "extrapolated_batch_s": batch,
+                     "state_changes": st.state_changes,
+                     "ns_per_change": 1e9 * statistics.median(walls) / max(st.state_changes, 1),
+                     "transitions": st.transitions, "events_observed": st.events_observed,
+                     "visits": st.visits.tolist()}
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# subprocesses with peak memory
+# ----------------------------------------------------------------------------------------
+
+def run_tracked(cmd: list[str], env: dict | None = None, timeout: float | None = None,
+                cwd: Path | None = None) -> dict:
+    """Run ``cmd``; return wall time, exit code, output, the child's ``ru_maxrss`` (from
+    ``wait4``: the largest single process among it and its waited-for children) and,
+    with psutil, the peak summed RSS of its whole process tree (sampled every 20 ms)."""
+    try:
+        import psutil
+    except ImportError:
+        psutil = None
+    with tempfile.TemporaryFile() as fo, tempfile.TemporaryFile() as fe:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env=env, cwd=cwd or REPO)
+        peak = [0]
+        stop = threading.Event()
+
+        def sample():
+            try:
+                root = psutil.Process(proc.pid)
+            except Exception:
+                return
+            while not stop.is_set():
+                try:
+                    procs = [root] + root.children(recursive=True)
+                    total = 0
+                    for q in procs:
+                        try:
+                            total += q.memory_info().rss
+                        except Exception:
+                            pass
+                    peak[0] = max(peak[0], total)
+                except Exception:
+                    pass
+                stop.wait(0.02)
+
+        th = threading.Thread(target=sample, daemon=True) if psutil else None
+        if th:
+            th.start()
+        status, rusage, timed_out = 0, None, False
+        while True:
+            pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if timeout is not None and time.perf_counter() - t0 > timeout:
+                proc.kill()
+                timed_out = True
+                _, status, rusage = os.wait4(proc.pid, 0)
+                break
+            time.sleep(0.01)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        stop.set()
+        if th:
+            th.join()
+        fo.seek(0)
+        fe.seek(0)
+        out, err = fo.read().decode(errors="replace"), fe.read().decode(errors="replace")
+    return {"cmd": " ".join(cmd[:1] + ["..."] + cmd[3:]) if cmd[1:2] == ["-c"] else " ".join(cmd),
+            "returncode": -9 if timed_out else proc.returncode, "wall_s": wall, "stdout": out,
+            "stderr": err + ("\n[timed out]" if timed_out else ""),
+            "maxrss_bytes": rusage.ru_maxrss * 1024 if rusage else None,
+            "peak_tree_rss_bytes": peak[0] or None}
+
+
+# ----------------------------------------------------------------------------------------
+# machine and driver
+# ----------------------------------------------------------------------------------------
+
+def machine_info() -> dict:
+    info = {"platform": platform.platform(), "python": platform.python_version(),
+            "cpu_count": os.cpu_count(), "cpu_model": platform.processor() or platform.machine()}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu_model"] = line.split(":", 1)[1].strip()
+                break
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                info["mem_total_gib"] = round(int(line.split()[1]) / 2**20, 1)
+    except OSError:
+        pass
+    try:
+        info["loadavg_start"] = list(os.getloadavg())
+    except OSError:
+        pass
+    versions = {}
+    for mod in ("numpy", "numba", "scipy", "pandas"):
+        try:
+            versions[mod] = __import__(mod).__version__
+        except Exception:
+            versions[mod] = None
+    info["versions"] = versions
+    try:
+        import numba
+        info["numba_threads"] = numba.config.NUMBA_NUM_THREADS
+    except Exception:
+        pass
+    try:
+        info["git_commit"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO,
+                                            capture_output=True, text=True).stdout.strip() or None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
+                               capture_output=True, text=True).stdout.strip()
+        info["git_dirty"] = bool(dirty)
+    except OSError:
+        info["git_commit"] = None
+    return info
+
+
+def run_suite(cfg: Config, previous: dict | None = None) -> dict:
+    """Run the selected measurements; results of others are kept from ``previous``
+    (same mode only), so ``--only`` refreshes part of RESULTS.md."""
+    results = {"mode": cfg.mode, "measurements": {}}
+    if previous and previous.get("mode") == cfg.mode:
+        results["measurements"].update(previous.get("measurements", {}))
+    results["machine"] = machine_info()
+    results["started"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+    ok, why = engine_status()
+    results["engine"] = {"available": ok, "status": why}
+    funcs = {"batch": measure_batch, "paper": measure_paper, "scaling": measure_scaling,
+             "compile": measure_compile, "baselines": measure_baselines}
+    needs_engine = {"batch", "scaling"}
+    t_all = time.perf_counter()
+    for name in MEASUREMENTS:
+        if name not in cfg.only:
+            continue
+        cfg.log(f"[{name}]")
+        t0 = time.perf_counter()
+        if name in needs_engine and not ok:
+            m = {"status": "skipped", "reason": why}
+        else:
+            try:
+                m = funcs[name](cfg)
+                m.setdefault("status", "ok")
+            except Exception as e:
+                import traceback
+                m = {"status": "failed", "reason": f"{type(e).__name__}: {e}",
+                     "traceback": traceback.format_exc()[-3000:]}
+        m["elapsed_s"] = time.perf_counter() - t0
+        m["measured"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+        results["measurements"][name] = m
+        cfg.log(f"[{name}] {m['status']} in {m['elapsed_s']:.1f} s"
+                + (f": {m.get('reason')}" if m["status"] != "ok" else ""))
+    results["elapsed_s"] = time.perf_counter() - t_all
+    try:
+        results["machine"]["loadavg_end"] = list(os.getloadavg())
+    except OSError:
+        pass
+    return results

@@ -1,0 +1,69 @@
+"""The compiled event-driven engine.
+
+Public entry: :func:`run_batch`, called by ``gammaswarm.simulate``. It validates
+nothing (``Params`` is already validated), sizes the buffers, runs the Numba kernel
+over all repetitions and hands back one ``RepRecord`` per repetition. Kernels know
+nothing of files, the CLI or pandas.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..params import Params
+from ..result import RepRecord
+from ..seeding import rep_states
+from .layout import allocate_output, allocate_state, kernel_params, sample_capacity_guess
+from .quantile import tables
+
+__all__ = ["run_batch"]
+
+
+def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int):
+    st = allocate_state(p, reps, states)
+    out = allocate_output(p, reps, capacity)
+    from .kernel import run_reps
+
+    run_reps(kp, tables(p.ci_level), st, out, np.arange(reps, dtype=np.int64))
+    return st, out
+
+
+def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
+              samples: bool = False, robots: bool = False) -> list[RepRecord]:
+    kp = kernel_params(p, rec_samples=samples)
+    states = rep_states(seed, point, first_rep, reps)
+    capacity = sample_capacity_guess(p) if samples else 0
+    st, out = _run(p, kp, reps, states, capacity)
+    if samples:
+        over = np.flatnonzero(out.s_len > capacity)
+        if over.size:  # rerun those repetitions from their seeds with enough room
+            _, out2 = _run(p, kp, over.size, states[over], int(out.s_len[over].max()))
+            extra = {j: (out2, m) for m, j in enumerate(over)}
+        else:
+            extra = {}
+    K = p.n_areas
+    recs = []
+    for r in range(reps):
+        n = int(out.ts_len[r])
+        rec = RepRecord(
+            end_tick=int(out.end_tick[r]), reason=int(out.reason[r]),
+            counts=st.cnt[r].copy(), events_observed=int(out.events_observed[r]),
+            visits=st.visits[r].sum(axis=0), samples_per_area=out.samples_area[r].copy(),
+            all_decided_tick=int(out.all_decided_tick[r]),
+            sum_t_obs=float(out.sum_t_obs[r]), n_t_obs=int(out.n_t_obs[r]),
+            sum_t_diss=float(out.sum_t_diss[r]), n_t_diss=int(out.n_t_diss[r]),
+            ts_tick=out.ts_tick[r, :n].copy(), ts_counts=out.ts_counts[r, :n].copy(),
+            ts_events=out.ts_events[r, :n].copy(),
+        )
+        rec.n_changes = int(out.n_changes[r])
+        if samples:
+            o, m = extra.get(r, (out, r))
+            s = int(o.s_len[m])
+            rec.samples = {"robot": o.s_robot[m, :s].copy(), "area": o.s_area[m, :s].copy(),
+                           "tick": o.s_tick[m, :s].copy(), "x": o.s_x[m, :s].copy(),
+                           "from_arrival": o.s_from[m, :s].copy()}
+        if robots:
+            rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
+                          "events": st.own_samples[r].copy(), "visits": st.visits[r].copy()}
+        recs.append(rec)
+    return recs

@@ -1,0 +1,107 @@
+"""The communication-free baseline controller (docs/model.md, "Baseline")."""
+
+from .jit import step
+
+from .belief import ceil_ticks, set_opinion
+from .choice import argmin_random
+from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
+from .measuring import end_visit, start_visit
+from .rng import randint
+
+
+@step
+def start(st, out, r, i, kp, tab):
+    for k in range(kp.n_areas):
+        st.a[r, i, k] = float("nan")
+        st.b[r, i, k] = float("nan")
+    st.base_timer[r, i] = kp.base_t_obs
+    st.phase[r, i] = NESTING
+    stay = 1 + randint(st.rng[r], kp.init_wait_max)
+    return make_key(stay, NESTING, i, kp.n_robots)
+
+
+@step
+def leave_nest(st, out, r, i, t, kp, tab, tally):
+    """Uniform target, unless visit counts are too unbalanced."""
+    K = kp.n_areas
+    v = st.visits[r, i]
+    lo = v[0]
+    hi = v[0]
+    for k in range(1, K):
+        lo = min(lo, v[k])
+        hi = max(hi, v[k])
+    if hi - lo > kp.base_balance:
+        target = argmin_random(v, K, st.rng[r])
+    else:
+        target = randint(st.rng[r], K)
+    st.target[r, i] = target
+    st.phase[r, i] = LEAVING
+    return make_key(t + kp.travel_ticks, LEAVING, i, kp.n_robots), False
+
+
+@step
+def arrive(st, out, r, i, t, kp, tab):
+    t_obs = ceil_ticks(st.base_timer[r, i], kp.tick_cap)
+    start_visit(st, out, r, i, st.target[r, i], t, t_obs, kp)
+    return make_key(t + t_obs, MEASURING, i, kp.n_robots), False
+
+
+@step
+def end_measuring(st, out, r, i, t, kp, tab):
+    """Adapt the timer to the events seen; maybe select an opinion."""
+    K = kp.n_areas
+    k = st.target[r, i]
+    n = st.visit_n[r, i]
+    end_visit(st, r, i, k)
+    st.visits[r, i, k] += 1
+    timer = st.base_timer[r, i]
+    if n > 1:
+        timer = max(1.0, timer * (1.0 - 0.01 * n))
+    elif n == 1:
+        timer *= 1.01
+    else:
+        timer *= 1.05
+    st.base_timer[r, i] = timer
+    w = kp.base_window
+    h = st.bring_head[r, i]
+    st.bring_n[r, i, h] = n
+    st.bring_head[r, i] = (h + 1) % w
+    if st.bring_len[r, i] < w:
+        st.bring_len[r, i] += 1
+    h = st.aring_head[r, i, k]
+    st.aring_n[r, i, k, h] = n
+    st.aring_ticks[r, i, k, h] = st.t_obs[r, i]
+    st.aring_head[r, i, k] = (h + 1) % w
+    if st.aring_len[r, i, k] < w:
+        st.aring_len[r, i, k] += 1
+    changed = False
+    ready = True
+    for kk in range(K):
+        if st.visits[r, i, kk] < kp.base_min_visits:
+            ready = False
+    if ready:
+        ev = 0
+        for m in range(st.bring_len[r, i]):
+            ev += st.bring_n[r, i, m]
+        if kp.base_events_lo <= ev <= kp.base_events_hi:
+            best = -1
+            best_rate = 0.0
+            for kk in range(K):
+                e = 0
+                ticks = 0
+                for m in range(st.aring_len[r, i, kk]):
+                    e += st.aring_n[r, i, kk, m]
+                    ticks += st.aring_ticks[r, i, kk, m]
+                rate = e / ticks
+                if best < 0 or rate < best_rate:
+                    best, best_rate = kk, rate
+            changed = set_opinion(st, r, i, best, K)
+    st.phase[r, i] = RETURNING
+    return make_key(t + kp.travel_ticks, RETURNING, i, kp.n_robots), changed
+
+
+@step
+def enter_nest(st, out, r, i, t, kp, tab):
+    st.phase[r, i] = NESTING
+    stay = 1 + randint(st.rng[r], kp.init_wait_max)
+    return make_key(t + stay, NESTING, i, kp.n_robots), False

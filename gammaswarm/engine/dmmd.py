@@ -1,0 +1,128 @@
+"""The DMMD controller (dmmd, dmmd_sharing, dmmd_high_prior): one function per
+transition of Nesting -> Leaving -> Measuring -> Returning -> Nesting.
+
+Each returns the robot's next timer key and whether its opinion changed
+(docs/model.md: "Communication and the vote", "Observation time", "Belief sharing",
+"Dissemination time")."""
+
+from .jit import step
+
+from . import nest
+from .belief import (add_to_window, ceil_ticks, opinion_of, refresh_interval, set_opinion,
+                     widest_interval)
+from .choice import argmax_random, argmin_random
+from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
+from .measuring import INTERARRIVAL, end_visit, start_visit
+from .rng import randint, uniform
+
+
+@step
+def start(st, out, r, i, kp, tab):
+    """Tick 0: robot i nests, undecided, at the prior, for a uniform first stay."""
+    for k in range(kp.n_areas):
+        st.a[r, i, k] = kp.prior_a
+        st.b[r, i, k] = kp.prior_b
+        refresh_interval(st, r, i, k, tab, kp)
+    st.phase[r, i] = NESTING
+    nest.enter(st, r, i, 0, -1, kp)
+    if kp.sharing:
+        nest.defer_sum(st, r, i, 0)
+    stay = 1 + randint(st.rng[r], kp.init_wait_max)
+    return make_key(stay, NESTING, i, kp.n_robots)
+
+
+@step
+def leave_nest(st, out, r, i, t, kp, tab, tally):
+    """End of Nesting: vote (or warm-up choice) for the area to visit."""
+    K = kp.n_areas
+    rng = st.rng[r]
+    nest.leave(st, r, i, t, kp, tally)
+    warm = False
+    for k in range(K):
+        if st.own_samples[r, i, k] < kp.warmup_samples:
+            warm = True
+    changed = False
+    if warm:
+        target = argmin_random(st.own_samples[r, i], K, rng)
+    else:
+        if kp.message_loss > 0.0:
+            for k in range(K):
+                kept = 0
+                for _ in range(tally[k]):
+                    if uniform(rng) >= kp.message_loss:
+                        kept += 1
+                tally[k] = kept
+        own = st.opinion[r, i]
+        if own >= 0:
+            tally[own] += 1
+        total = 0
+        for k in range(K):
+            total += tally[k]
+        if total == 0:
+            target = randint(rng, K)
+        else:
+            target = argmax_random(tally, K, rng)
+            if kp.vote_adopt:
+                changed = set_opinion(st, r, i, target, K)
+    st.target[r, i] = target
+    st.phase[r, i] = LEAVING
+    return make_key(t + kp.travel_ticks, LEAVING, i, kp.n_robots), changed
+
+
+@step
+def arrive(st, out, r, i, t, kp, tab):
+    """End of Leaving: measure for t_obs = obs_factor * hi of the target area."""
+    k = st.target[r, i]
+    t_obs = ceil_ticks(kp.obs_factor * st.hi[r, i, k], kp.tick_cap)
+    start_visit(st, out, r, i, k, t, t_obs, kp)
+    st.work_a[r, i] = st.a[r, i, k]
+    st.work_b[r, i] = st.b[r, i, k]
+    return make_key(t + t_obs, MEASURING, i, kp.n_robots), False
+
+
+@step
+def end_measuring(st, out, r, i, t, kp, tab):
+    """End of Measuring: apply the visit's samples to the belief and recompute the opinion."""
+    k = st.target[r, i]
+    end_visit(st, r, i, k)
+    st.visits[r, i, k] += 1
+    if kp.estimator == INTERARRIVAL:
+        updated = st.visit_n[r, i] > 0
+        st.a[r, i, k] = st.work_a[r, i]
+        st.b[r, i, k] = st.work_b[r, i]
+    else:
+        st.a[r, i, k], st.b[r, i, k] = add_to_window(
+            st, r, i, k, st.a[r, i, k], st.b[r, i, k], float(st.visit_n[r, i]),
+            float(st.t_obs[r, i]), kp)
+        updated = True
+    changed = False
+    if updated:
+        refresh_interval(st, r, i, k, tab, kp)
+        changed = set_opinion(st, r, i, opinion_of(st, r, i, kp.n_areas), kp.n_areas)
+    st.phase[r, i] = RETURNING
+    return make_key(t + kp.travel_ticks, RETURNING, i, kp.n_robots), changed
+
+
+@step
+def enter_nest(st, out, r, i, t, kp, tab):
+    """End of Returning: share beliefs (dmmd_sharing), then disseminate for t_diss."""
+    K = kp.n_areas
+    changed = False
+    if kp.sharing and nest.share(st, r, i, kp):
+        for k in range(K):
+            refresh_interval(st, r, i, k, tab, kp)
+        changed = set_opinion(st, r, i, opinion_of(st, r, i, K), K)
+    op = st.opinion[r, i]
+    if kp.diss_width == 1 and op >= 0:
+        width = st.hi[r, i, op] - st.lo[r, i, op]
+    else:
+        width = widest_interval(st, r, i, K)
+    t_diss = ceil_ticks(min(kp.c_diss / (width / kp.time_scale + kp.diss_offset),
+                            float(kp.t_diss_max)), kp.tick_cap)
+    out.sum_t_diss[r] += t_diss
+    out.n_t_diss[r] += 1
+    st.phase[r, i] = NESTING
+    nest.enter(st, r, i, t, op, kp)
+    if kp.sharing:
+        nest.defer_sum(st, r, i, t)
+    return make_key(t + t_diss, NESTING, i, kp.n_robots), changed

@@ -1,0 +1,71 @@
+"""Binary min-heap of int64 timer keys, one entry per robot.
+
+A key packs (tick, phase, robot) as ``(tick * 4 + phase) * n + robot``, so popping keys
+in order processes a tick's transitions in the order of docs/model.md ("Order within a
+tick"): phase first, robot index second. Every robot always has exactly one pending
+timer, so the heap never grows: a transition replaces the top with the robot's next key.
+Cost per state change is O(log N), which keeps swarms of 10^4 robots affordable.
+"""
+
+from .jit import step
+
+# phase = the state being left when the timer expires (docs/model.md, order within a tick)
+NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
+
+
+@step
+def make_key(tick, phase, robot, n):
+    return (tick * 4 + phase) * n + robot
+
+
+@step
+def key_tick(key, n):
+    return key // (4 * n)
+
+
+@step
+def key_phase(key, n):
+    return (key // n) % 4
+
+
+@step
+def key_robot(key, n):
+    return key % n
+
+
+@step
+def replace_top(h, key):
+    """Replace the smallest key by ``key`` and restore the heap (sift down)."""
+    n = h.shape[0]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and h[c + 1] < h[c]:
+            c += 1
+        if h[c] >= key:
+            break
+        h[i] = h[c]
+        i = c
+    h[i] = key
+
+
+@step
+def build(h):
+    """Turn an arbitrary array of keys into a heap (Floyd's method)."""
+    n = h.shape[0]
+    for start in range(n // 2 - 1, -1, -1):
+        key = h[start]
+        i = start
+        while True:
+            c = 2 * i + 1
+            if c >= n:
+                break
+            if c + 1 < n and h[c + 1] < h[c]:
+                c += 1
+            if h[c] >= key:
+                break
+            h[i] = h[c]
+            i = c
+        h[i] = key

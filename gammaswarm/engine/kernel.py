@@ -1,0 +1,110 @@
+"""The run loop: advance a repetition from one state change to the next.
+
+The next change is the earlier of the heap's top timer and the next hazard event in a
+watched area (at equal ticks, timers first; docs/model.md, "Order within a tick"). A
+10^7-tick run has ~10^5 changes, so cost scales with changes, never with ticks.
+Repetitions are independent and run in parallel (``prange``), each with its own
+random stream and its own slice of every buffer.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from .jit import loop, step
+
+from . import baseline, dmmd, events
+from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
+from .heap import build as build_heap
+from .measuring import deliver_event
+from .nest import flush_pending
+from .recording import TIMEOUT, terminated, write_row
+
+
+@step
+def _transition(st, out, r, i, phase, t, kp, tab, tally):
+    if kp.controller == 0:
+        if phase == NESTING:
+            return baseline.leave_nest(st, out, r, i, t, kp, tab, tally)
+        if phase == MEASURING:
+            return baseline.end_measuring(st, out, r, i, t, kp, tab)
+        if phase == LEAVING:
+            return baseline.arrive(st, out, r, i, t, kp, tab)
+        return baseline.enter_nest(st, out, r, i, t, kp, tab)
+    if phase == NESTING:
+        return dmmd.leave_nest(st, out, r, i, t, kp, tab, tally)
+    if phase == MEASURING:
+        return dmmd.end_measuring(st, out, r, i, t, kp, tab)
+    if phase == LEAVING:
+        return dmmd.arrive(st, out, r, i, t, kp, tab)
+    return dmmd.enter_nest(st, out, r, i, t, kp, tab)
+
+
+@loop
+def run_rep(r, kp, tab, st, out):
+    """Simulate repetition r to termination or max_ticks."""
+
+    N = kp.n_robots
+    K = kp.n_areas
+    tally = st.scratch_i[r]
+    h = st.heap[r]
+    st.cnt[r, K] = N
+    for i in range(N):
+        if kp.controller == 0:
+            h[i] = baseline.start(st, out, r, i, kp, tab)
+        else:
+            h[i] = dmmd.start(st, out, r, i, kp, tab)
+    build_heap(h)
+    rec = kp.record_every
+    next_row = 0
+    t_cur = 0
+    changed = False
+    reason = TIMEOUT
+    end = kp.max_ticks
+    while True:
+        key = h[0]
+        t = key_tick(key, N)
+        te, ke = events.next_event(st, r, K)
+        is_event = te < t
+        if is_event:
+            t = te
+        if t > t_cur:
+            if changed:
+                if st.cnt[r, K] == 0 and out.all_decided_tick[r] < 0:
+                    out.all_decided_tick[r] = t_cur
+                code = terminated(st, r, kp)
+                if code >= 0:
+                    reason = code
+                    end = t_cur
+                    break
+                changed = False
+            t_cur = t
+        if t >= kp.max_ticks:
+            break
+        while next_row <= t:
+            write_row(st, out, r, next_row, K)
+            next_row += rec
+        if st.n_pending[r] > 0 and (is_event or t > st.pending_tick[r]
+                                    or key_phase(key, N) != RETURNING):
+            flush_pending(st, r, K)
+        if is_event:
+            deliver_event(st, out, r, ke, t, kp)
+            events.advance(st, r, ke, kp)
+            continue
+        i = key_robot(key, N)
+        new_key, ch = _transition(st, out, r, i, key_phase(key, N), t, kp, tab, tally)
+        out.n_changes[r] += 1
+        changed |= ch
+        replace_top(h, new_key)
+    while next_row < end:
+        write_row(st, out, r, next_row, K)
+        next_row += rec
+    write_row(st, out, r, end, K)
+    out.end_tick[r] = end
+    out.reason[r] = reason
+
+
+@njit(cache=True, parallel=True)
+def run_reps(kp, tab, st, out, todo):
+    """Run the repetitions listed in ``todo`` (indices into the batch), in parallel."""
+    for j in prange(todo.shape[0]):
+        run_rep(todo[j], kp, tab, st, out)

@@ -1,0 +1,178 @@
+"""Kernel inputs: scalar parameters, state buffers and output buffers.
+
+Everything a kernel sees is a plain scalar or array gathered here in three named
+tuples, so the path of a parameter is short: ``Params`` (validated) ->
+:func:`kernel_params` -> kernel. Shapes use R = repetitions, N = robots, K = areas,
+W = ring-buffer length, T = timeseries rows, S = sample capacity.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from ..params import Params
+
+CONTROLLERS = {"baseline": 0, "dmmd": 1}
+ESTIMATORS = {"interarrival": 0, "exposure": 1}
+TERMINATIONS = {"consensus": 0, "opinion": 1, "none": 2}
+DISS_WIDTHS = {"max": 0, "opinion": 1}
+EVENT_PROCESSES = {"poisson": 0}
+
+KernelParams = namedtuple("KernelParams", [
+    "controller",      # CONTROLLERS
+    "sharing",         # bool: dmmd_sharing belief averaging
+    "n_robots", "n_areas",
+    "rates",           # [K] events per tick
+    "event_process",   # EVENT_PROCESSES
+    "init_wait_max", "travel_ticks",
+    "prior_a", "prior_b",
+    "estimator",       # ESTIMATORS
+    "ci_window",       # W (0: full posterior)
+    "p_hi", "p_lo",    # (1+level)/2 and (1-level)/2
+    "c_diss", "diss_offset", "t_diss_max", "time_scale", "diss_width",
+    "message_loss",
+    "warmup_samples", "vote_adopt", "obs_factor", "share_weight",
+    "base_t_obs", "base_balance", "base_min_visits", "base_window",
+    "base_events_lo", "base_events_hi",
+    "termination", "max_ticks", "record_every",
+    "max_stay",        # longest possible nest stay (bounds the duplicate-ballot scan)
+    "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
+    "rec_samples",     # bool
+])
+
+State = namedtuple("State", [
+    # per robot [R, N]
+    "phase",        # int8   heap.NESTING/MEASURING/LEAVING/RETURNING
+    "target",       # int64  area being travelled to / measured
+    "opinion",      # int64  -1 undecided
+    "bcast",        # int64  opinion broadcast during the current/last nest stay
+    "heap",         # int64  [R, N] timer keys (heap.py)
+    "t_obs",        # int64  current visit's observation time
+    "last_ev",      # int64  arrival tick, then tick of the last event seen this visit
+    "visit_n",      # int64  events seen this visit
+    "work_a", "work_b",  # float64 belief of the measured area with this visit's samples applied
+    "nest_start", "last_exit",  # int64 ticks of the current/last nest stay (-1: none)
+    "list_pos",     # int64  position in the nest list or the area's measuring list
+    "in_sums",      # int8   1 if included in the nest belief sums (sharing)
+    "base_timer",   # float64 baseline observation timer
+    "bring_n",      # int64 [R, N, Wb] baseline: events of the last visits (any area)
+    "bring_len", "bring_head",  # int64 [R, N]
+    # per robot and area [R, N, K]
+    "a", "b", "lo", "hi",        # float64 belief and credible interval
+    "own_samples", "visits",     # int64 events observed / visits completed
+    "ring_len", "ring_head",     # int64 ring-buffer fill and next slot
+    "tally_base",                # int64 vote tally offset (nest.py)
+    "aring_n", "aring_ticks",    # int64 [R, N, K, Wb] baseline per-area last visits
+    "aring_len", "aring_head",   # int64 [R, N, K]
+    # ring buffers [R, N, K, W]
+    "ring_dn", "ring_dx",        # float64 what each buffered sample added to (a, b)
+    # per area [R, K]
+    "ev_time",      # float64 next event time (continuous)
+    "ev_tick",      # int64 floor(ev_time)
+    "n_meas",       # int64 robots measuring there
+    "meas_list",    # int64 [R, K, N] those robots
+    "occ",          # int64 nesting robots per broadcast opinion
+    "entries",      # int64 nest entries per broadcast opinion so far (nest.py)
+    "sum_a", "sum_b",  # float64 sums of (a, b) over nesting robots (sharing)
+    # nest [R, N] and per-rep scalars [R]
+    "nest_list", "n_nest", "n_sums",
+    "pending", "n_pending", "pending_tick",
+    "cnt",          # int64 [R, K+1] robots per opinion (last: undecided)
+    "rng",          # uint64 [R, 4]
+    "scratch_i",    # int64 [R, K] vote tally
+    "scratch_f",    # float64 [R, 2, K] shared-belief accumulators
+])
+
+Output = namedtuple("Output", [
+    "end_tick", "reason", "events_observed", "all_decided_tick",   # [R]
+    "sum_t_obs", "n_t_obs", "sum_t_diss", "n_t_diss", "n_changes",  # [R]
+    "samples_area",                  # [R, K]
+    "ts_tick", "ts_counts", "ts_events", "ts_len",  # [R, T], [R, T, K+1], [R, T], [R]
+    "s_robot", "s_area", "s_tick", "s_x", "s_from", "s_len",  # [R, S] ..., [R]
+])
+
+
+def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
+    from ..algorithms import get_algorithm
+
+    alg = get_algorithm(p.algorithm)
+    max_stay = max(p.init_wait_max, p.t_diss_max)
+    return KernelParams(
+        controller=CONTROLLERS[alg.controller], sharing=alg.sharing,
+        n_robots=p.n_robots, n_areas=p.n_areas,
+        rates=np.asarray(p.rates, dtype=np.float64), event_process=EVENT_PROCESSES["poisson"],
+        init_wait_max=p.init_wait_max, travel_ticks=p.travel_ticks,
+        prior_a=float(p.prior_a), prior_b=float(p.prior_b), estimator=ESTIMATORS[p.estimator],
+        ci_window=p.ci_window, p_hi=(1 + p.ci_level) / 2, p_lo=(1 - p.ci_level) / 2,
+        c_diss=float(p.c_diss), diss_offset=float(p.diss_offset), t_diss_max=p.t_diss_max,
+        time_scale=float(p.time_scale), diss_width=DISS_WIDTHS[p.diss_width],
+        message_loss=float(p.message_loss), warmup_samples=p.warmup_samples,
+        vote_adopt=bool(p.vote_adopt), obs_factor=float(p.obs_factor),
+        share_weight=float(p.share_weight), base_t_obs=float(p.base_t_obs),
+        base_balance=p.base_balance, base_min_visits=p.base_min_visits, base_window=p.base_window,
+        base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
+        termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
+        record_every=p.record_every, max_stay=max_stay, tick_cap=2 * p.max_ticks + 2 * max_stay + 8,
+        rec_samples=bool(rec_samples),
+    )
+
+
+def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
+    R, N, K = reps, p.n_robots, p.n_areas
+    W = max(p.ci_window, 1)
+    Wb = p.base_window
+    i64, f64 = np.int64, np.float64
+
+    def z(*shape, dtype=i64):
+        return np.zeros(shape, dtype=dtype)
+
+    return State(
+        phase=z(R, N, dtype=np.int8), target=z(R, N), opinion=np.full((R, N), -1, i64),
+        bcast=np.full((R, N), -1, i64), heap=z(R, N), t_obs=z(R, N), last_ev=z(R, N),
+        visit_n=z(R, N), work_a=z(R, N, dtype=f64), work_b=z(R, N, dtype=f64),
+        nest_start=np.full((R, N), -1, i64), last_exit=np.full((R, N), -1, i64),
+        list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, dtype=f64),
+        bring_n=z(R, N, Wb), bring_len=z(R, N), bring_head=z(R, N),
+        a=z(R, N, K, dtype=f64), b=z(R, N, K, dtype=f64), lo=z(R, N, K, dtype=f64),
+        hi=z(R, N, K, dtype=f64), own_samples=z(R, N, K), visits=z(R, N, K),
+        ring_len=z(R, N, K), ring_head=z(R, N, K), tally_base=z(R, N, K),
+        aring_n=z(R, N, K, Wb), aring_ticks=z(R, N, K, Wb), aring_len=z(R, N, K),
+        aring_head=z(R, N, K),
+        ring_dn=z(R, N, K, W, dtype=f64), ring_dx=z(R, N, K, W, dtype=f64),
+        ev_time=z(R, K, dtype=f64), ev_tick=z(R, K), n_meas=z(R, K), meas_list=z(R, K, N),
+        occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
+        nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
+        pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.ascontiguousarray(rng_states),
+        scratch_i=z(R, K), scratch_f=z(R, 2, K, dtype=f64),
+    )
+
+
+def timeseries_rows(p: Params) -> int:
+    return p.max_ticks // p.record_every + 2
+
+
+def allocate_output(p: Params, reps: int, sample_capacity: int) -> Output:
+    R, K = reps, p.n_areas
+    T = timeseries_rows(p)
+    S = sample_capacity
+    i64, f64 = np.int64, np.float64
+    return Output(
+        end_tick=np.zeros(R, i64), reason=np.zeros(R, i64), events_observed=np.zeros(R, i64),
+        all_decided_tick=np.full(R, -1, i64), sum_t_obs=np.zeros(R, f64), n_t_obs=np.zeros(R, i64),
+        sum_t_diss=np.zeros(R, f64), n_t_diss=np.zeros(R, i64), n_changes=np.zeros(R, i64),
+        samples_area=np.zeros((R, K), i64),
+        ts_tick=np.zeros((R, T), i64), ts_counts=np.zeros((R, T, K + 1), i64),
+        ts_events=np.zeros((R, T), i64), ts_len=np.zeros(R, i64),
+        s_robot=np.zeros((R, S), i64), s_area=np.zeros((R, S), i64), s_tick=np.zeros((R, S), i64),
+        s_x=np.zeros((R, S), f64), s_from=np.zeros((R, S), np.bool_), s_len=np.zeros(R, i64),
+    )
+
+
+def sample_capacity_guess(p: Params) -> int:
+    """Samples a run is likely to take; a repetition that takes more is rerun with room."""
+    horizon = p.max_ticks
+    per_tick = p.n_robots * max(p.rates) * 0.5
+    return int(min(max(1024, 2 * per_tick * horizon), 5_000_000))

@@ -1,0 +1,32 @@
+"""Timeseries rows and the termination test, read off the per-opinion counts."""
+
+from .jit import step
+
+CONSENSUS, OPINION, TIMEOUT = 0, 1, 2
+
+
+@step
+def write_row(st, out, r, tick, n_areas):
+    """Append (or, for the same tick, overwrite) a timeseries row with the current state."""
+    n = out.ts_len[r]
+    if n > 0 and out.ts_tick[r, n - 1] == tick:
+        n -= 1
+    out.ts_tick[r, n] = tick
+    for k in range(n_areas + 1):
+        out.ts_counts[r, n, k] = st.cnt[r, k]
+    out.ts_events[r, n] = out.events_observed[r]
+    out.ts_len[r] = n + 1
+
+
+@step
+def terminated(st, r, kp):
+    """Reason code if the run stops now (checked at the end of a tick), else -1."""
+    K = kp.n_areas
+    if kp.termination == 0:
+        for k in range(K):
+            if st.cnt[r, k] == kp.n_robots:
+                return CONSENSUS
+    elif kp.termination == 1:
+        if st.cnt[r, K] == 0:
+            return OPINION
+    return -1

@@ -1,0 +1,561 @@
+"""The reference twin: a slow, plainly written, tick-by-tick implementation of the model.
+
+It follows ``docs/model.md`` literally: a loop over ticks ``0 .. max_ticks-1`` that walks
+the six steps of "Order within a tick" (Nesting ends, Measuring ends, Leaving ends,
+Returning ends, hazard events, termination check), with robots going by index inside
+each step. It shares no model code with the compiled engine (``gammaswarm/engine/``);
+it uses only ``params``, ``result`` and ``seeding``. The fast engine is tested
+statistically against it.
+
+Hazard events: a Poisson(``rates[k]``) count for every area and every tick (drawn in
+blocks for speed; every tick still gets its own independent Poisson count).
+
+Bookkeeping conventions (docs/model.md leaves these open):
+
+* a visit's samples, events and the visit itself are booked when its Measuring ends
+  (step 2, when the belief is updated); a visit still under way at the end of a run is
+  not counted in ``events_observed``/``visits``/``samples`` (its ``t_obs`` is: t_obs is
+  counted on entering Measuring);
+* a "sample" is one observed event with its interarrival time ``x`` (from arrival for
+  the first event of a visit, from the previous event otherwise) for every algorithm
+  and estimator; under ``exposure`` and ``baseline`` the belief does not use ``x`` but
+  the samples table still lists them, and ``samples_<k>`` = events observed in area k.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from scipy.special import gammaincinv
+
+from .params import Params
+from .result import REASON_CODE, RepRecord
+from .seeding import rep_generator
+
+__all__ = ["run_batch", "run_rep", "credible_interval", "opinion_from_belief", "majority_vote",
+           "visit_samples", "AreaBelief"]
+
+KNOWN_ALGORITHMS = ("baseline", "dmmd", "dmmd_sharing", "dmmd_high_prior")
+NESTING, LEAVING, MEASURING, RETURNING = 0, 1, 2, 3
+UNDECIDED = -1
+
+# ---------------------------------------------------------------------------------
+# credible intervals (scipy, exact), cached by (probability, a)
+
+_Q_CACHE: dict = {}
+
+
+def _gammaincinv(a: float, p: float) -> float:
+    key = (p, a)
+    q = _Q_CACHE.get(key)
+    if q is None:
+        if len(_Q_CACHE) > 200_000:
+            _Q_CACHE.clear()
+        q = float(gammaincinv(a, p))
+        _Q_CACHE[key] = q
+    return q
+
+
+def credible_interval(a: float, b: float, level: float) -> tuple[float, float]:
+    """Equal-tailed interval of InvGamma(shape a, scale b) at ``level``:
+    ``lo = b / gammaincinv(a, (1+level)/2)``, ``hi = b / gammaincinv(a, (1-level)/2)``."""
+    lo = b / _gammaincinv(a, (1.0 + level) / 2.0)
+    hi = b / _gammaincinv(a, (1.0 - level) / 2.0)
+    return lo, hi
+
+
+def opinion_from_belief(a: list, b: list, level: float) -> int:
+    """The area with the highest mode D = b/(a+1) among the areas whose ``lo`` exceeds
+    the ``hi`` of every other area; UNDECIDED (-1) when there is none. (At most one area
+    can be separated from all others, so "highest mode" only matters formally; ties go
+    to the lowest index.)"""
+    K = len(a)
+    los, his = [], []
+    for k in range(K):
+        lo, hi = credible_interval(a[k], b[k], level)
+        los.append(lo)
+        his.append(hi)
+    best = UNDECIDED
+    best_mode = -math.inf
+    for k in range(K):
+        separated = True
+        for j in range(K):
+            if j != k and not (los[k] > his[j]):
+                separated = False
+                break
+        if separated:
+            mode = b[k] / (a[k] + 1.0)
+            if mode > best_mode:
+                best, best_mode = k, mode
+    return best
+
+
+def majority_vote(own: int, ballots: list, K: int, choice) -> int:
+    """Majority over the robot's own decided opinion (``own >= 0``) and the decided
+    ballots; ties, and no ballots at all, go to ``choice`` (uniform) over the tied (or
+    all) areas."""
+    tally = [0] * K
+    if own >= 0:
+        tally[own] += 1
+    for o in ballots:
+        tally[o] += 1
+    top = max(tally)
+    return choice([k for k in range(K) if tally[k] == top])
+
+
+def visit_samples(start: int, events: list) -> list:
+    """Interarrival samples of one visit that began at tick ``start``.
+
+    ``events`` is a list of ``(tick, count)`` in tick order (count >= 1). Returns a list
+    of ``(x, tick, from_arrival)``: the first event gives ``x = tick - start`` and
+    ``from_arrival = True``; each later one ``x = tick - previous event tick`` (0 for
+    several events in one tick). The time after the last event is discarded."""
+    out = []
+    prev = start
+    first = True
+    for e, c in events:
+        for _ in range(c):
+            out.append((e - prev, e, first))
+            first = False
+            prev = e
+    return out
+
+
+class AreaBelief:
+    """One robot's belief (a, b) about one area, with the ring buffer of its own last
+    ``window`` samples (interarrival: x; exposure: (n, t_obs) per visit)."""
+
+    __slots__ = ("a", "b", "prior_a", "prior_b", "window", "buf")
+
+    def __init__(self, prior_a: float, prior_b: float, window: int):
+        self.a = float(prior_a)
+        self.b = float(prior_b)
+        self.prior_a = float(prior_a)
+        self.prior_b = float(prior_b)
+        self.window = int(window)
+        self.buf = deque()
+
+    def add_interarrival(self, x: float) -> None:
+        """a += 1, b += x; then, if the buffer was full, the oldest sample leaves:
+        a = max(a - 1, prior_a), b = max(b - x_old, prior_b)."""
+        self.a += 1.0
+        self.b += x
+        if self.window > 0:
+            self.buf.append(x)
+            if len(self.buf) > self.window:
+                old = self.buf.popleft()
+                self.a = max(self.a - 1.0, self.prior_a)
+                self.b = max(self.b - old, self.prior_b)
+
+    def add_exposure(self, n: int, t_obs: int) -> None:
+        """a += n, b += t_obs; then, if the buffer was full, the oldest visit leaves:
+        a = max(a - n_old, prior_a), b = max(b - t_obs_old, prior_b)."""
+        self.a += n
+        self.b += t_obs
+        if self.window > 0:
+            self.buf.append((n, t_obs))
+            if len(self.buf) > self.window:
+                n_old, t_old = self.buf.popleft()
+                self.a = max(self.a - n_old, self.prior_a)
+                self.b = max(self.b - t_old, self.prior_b)
+
+
+# ---------------------------------------------------------------------------------
+# randomness: everything of a repetition comes from its one numpy Generator
+
+
+class _Randoms:
+    """Block-drawn uniforms and per-tick Poisson event counts from one Generator."""
+
+    UNIFORM_BLOCK = 1024
+    EVENT_BLOCK = 4096
+
+    def __init__(self, rng: np.random.Generator, rates: tuple):
+        self.rng = rng
+        self.rates = np.asarray(rates, dtype=np.float64)
+        self._u: list = []
+        self._ui = 0
+        self._ev_base = 0           # first tick of the current event block
+        self._ev_end = 0            # one past its last tick
+        self._ev: dict = {}         # tick -> [counts per area] for ticks with any event
+
+    def uniform(self) -> float:
+        if self._ui >= len(self._u):
+            self._u = self.rng.random(self.UNIFORM_BLOCK).tolist()
+            self._ui = 0
+        u = self._u[self._ui]
+        self._ui += 1
+        return u
+
+    def index(self, n: int) -> int:
+        """Uniform integer in [0, n)."""
+        return min(n - 1, int(self.uniform() * n))
+
+    def choice(self, options: list):
+        """Uniform choice; no draw when there is only one option."""
+        if len(options) == 1:
+            return options[0]
+        return options[self.index(len(options))]
+
+    def events(self, t: int):
+        """Poisson counts of tick ``t`` per area (None when all are zero). Must be called
+        for t = 0, 1, 2, ... in order."""
+        if t >= self._ev_end:
+            block = self.rng.poisson(self.rates, size=(self.EVENT_BLOCK, len(self.rates)))
+            self._ev_base = t
+            self._ev_end = t + self.EVENT_BLOCK
+            nz = np.flatnonzero(block.any(axis=1))
+            self._ev = {t + int(i): block[i].tolist() for i in nz}
+        return self._ev.get(t)
+
+
+# ---------------------------------------------------------------------------------
+# the robot
+
+
+class Robot:
+    __slots__ = ("idx", "state", "start", "end", "target", "t_obs", "opinion", "bcast", "heard",
+                 "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits")
+
+    def __init__(self, idx: int, K: int, p: Params, first_stay: int, baseline: bool):
+        self.idx = idx
+        self.state = NESTING
+        self.start = 0
+        self.end = first_stay
+        self.target = -1
+        self.t_obs = 0
+        self.opinion = UNDECIDED
+        self.bcast = UNDECIDED          # opinion broadcast during the current stay
+        self.heard = {}                 # robot id -> latest opinion heard this stay
+        self.events = [0] * K           # own events (= samples) per area, whole run
+        self.visits = [0] * K           # own completed visits per area
+        self.visit_events = []          # (tick, count) seen during the current visit
+        if baseline:
+            self.belief = None
+            self.T = float(p.base_t_obs)
+            self.last_visits = deque(maxlen=p.base_window)          # n of last visits, any area
+            self.area_visits = [deque(maxlen=p.base_window) for _ in range(K)]  # (n, t_obs)
+        else:
+            self.belief = [AreaBelief(p.prior_a, p.prior_b, p.ci_window) for _ in range(K)]
+            self.T = None
+            self.last_visits = None
+            self.area_visits = None
+
+    def ab(self):
+        return [bl.a for bl in self.belief], [bl.b for bl in self.belief]
+
+
+# ---------------------------------------------------------------------------------
+# one repetition
+
+
+def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robots: bool = False,
+            visit_log: list | None = None, nest_log: dict | None = None) -> RepRecord:
+    """Simulate one repetition tick by tick.
+
+    Testing aids: ``visit_log``, when given, receives ``(robot, area, start, t_obs,
+    n_events)`` for every completed visit; ``nest_log`` (a dict) gets lists ``"stays"``
+    of ``(robot, start, end, broadcast opinion)`` for every nest stay begun (DMMD family)
+    and ``"votes"`` of ``(robot, start, end, {robot: opinion heard})`` at every stay's end."""
+    if p.algorithm not in KNOWN_ALGORITHMS:
+        raise NotImplementedError(f"the reference twin implements {', '.join(KNOWN_ALGORITHMS)}; "
+                                  f"not {p.algorithm!r}")
+    K = p.n_areas
+    N = p.n_robots
+    baseline = p.algorithm == "baseline"
+    sharing = p.algorithm == "dmmd_sharing"
+    interarrival = p.estimator == "interarrival"
+    level = p.ci_level
+    travel = p.travel_ticks
+    loss = p.message_loss
+    w_share = p.share_weight
+    R = p.record_every
+    term = p.termination
+
+    rnd = _Randoms(rng, p.rates)
+    first = rng.integers(1, p.init_wait_max + 1, size=N).tolist()
+    bots = [Robot(i, K, p, int(first[i]), baseline) for i in range(N)]
+
+    schedule: dict = {}             # tick -> robots whose current state ends then
+    for r in bots:
+        schedule.setdefault(r.end, []).append(r)
+    if nest_log is not None:
+        nest_log["stays"] = [(r.idx, 0, r.end, UNDECIDED) for r in bots] if not baseline else []
+        nest_log["votes"] = []
+    nesting: set = set(range(N))    # ids of robots Nesting now
+
+    # run totals
+    tot_events = 0
+    sum_t_obs = 0.0
+    n_t_obs = 0
+    sum_t_diss = 0.0
+    n_t_diss = 0
+    all_decided_tick = -1
+    s_robot, s_area, s_tick, s_x, s_fa = [], [], [], [], []
+    ts_tick, ts_counts, ts_events = [], [], []
+
+    def counts_now() -> list:
+        c = [0] * (K + 1)
+        for r in bots:
+            c[r.opinion if r.opinion >= 0 else K] += 1
+        return c
+
+    changed = False
+
+    def set_opinion(r: Robot, op: int) -> None:
+        nonlocal changed
+        if op != r.opinion:
+            r.opinion = op
+            changed = True
+
+    def recompute_opinion(r: Robot) -> None:
+        a, b = r.ab()
+        set_opinion(r, opinion_from_belief(a, b, level))
+
+    def put(r: Robot, state: int, t: int, duration: int) -> None:
+        r.state = state
+        r.start = t
+        r.end = t + duration
+        schedule.setdefault(r.end, []).append(r)
+
+    # --- step 1: Nesting ends -> Leaving (choose the target; vote) -----------------
+    def leave_nest(r: Robot, t: int) -> None:
+        nesting.discard(r.idx)
+        if nest_log is not None and not baseline:
+            nest_log["votes"].append((r.idx, r.start, t, dict(r.heard)))
+        if baseline:
+            lo_v, hi_v = min(r.visits), max(r.visits)
+            if hi_v - lo_v > p.base_balance:
+                r.target = rnd.choice([k for k in range(K) if r.visits[k] == lo_v])
+            else:
+                r.target = rnd.index(K)
+        else:
+            fewest = min(r.events)
+            if fewest < p.warmup_samples:
+                r.target = rnd.choice([k for k in range(K) if r.events[k] == fewest])
+            else:
+                ballots = [r.heard[j] for j in sorted(r.heard) if r.heard[j] >= 0]
+                if loss > 0.0:
+                    ballots = [o for o in ballots if rnd.uniform() >= loss]
+                r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
+                if p.vote_adopt and ballots:
+                    set_opinion(r, r.target)
+        r.heard = {}
+        put(r, LEAVING, t, travel)
+
+    # --- step 2: Measuring ends -> Returning (belief update, opinion) -------------
+    def end_visit(r: Robot, t: int) -> None:
+        nonlocal tot_events
+        k = r.target
+        smp = visit_samples(r.start, r.visit_events)
+        n = len(smp)
+        r.events[k] += n
+        r.visits[k] += 1
+        tot_events += n
+        if samples:
+            for x, e, fa in smp:
+                s_robot.append(r.idx)
+                s_area.append(k)
+                s_tick.append(e)
+                s_x.append(float(x))
+                s_fa.append(fa)
+        if visit_log is not None:
+            visit_log.append((r.idx, k, r.start, r.t_obs, n))
+        if baseline:
+            if n > 1:
+                r.T = max(1.0, r.T * (1.0 - 0.01 * n))
+            elif n == 1:
+                r.T = 1.01 * r.T
+            else:
+                r.T = 1.05 * r.T
+            r.last_visits.append(n)
+            r.area_visits[k].append((n, r.t_obs))
+            if min(r.visits) >= p.base_min_visits and \
+                    p.base_events_lo <= sum(r.last_visits) <= p.base_events_hi:
+                best, best_rate = -1, math.inf
+                for j in range(K):
+                    ev = sum(v[0] for v in r.area_visits[j])
+                    ticks = sum(v[1] for v in r.area_visits[j])
+                    rate = ev / ticks
+                    if rate < best_rate:
+                        best, best_rate = j, rate
+                set_opinion(r, best)
+        else:
+            bl = r.belief[k]
+            if interarrival:
+                for x, _, _ in smp:
+                    bl.add_interarrival(float(x))
+                if n > 0:
+                    recompute_opinion(r)
+            else:
+                bl.add_exposure(n, r.t_obs)
+                recompute_opinion(r)
+        r.visit_events = []
+        put(r, RETURNING, t, travel)
+
+    # --- step 3: Leaving ends -> Measuring (t_obs fixed) ---------------------------
+    def enter_area(r: Robot, t: int) -> None:
+        nonlocal sum_t_obs, n_t_obs
+        if baseline:
+            t_obs = max(1, math.ceil(r.T))
+        else:
+            bl = r.belief[r.target]
+            _, hi = credible_interval(bl.a, bl.b, level)
+            t_obs = max(1, math.ceil(p.obs_factor * hi))
+        r.t_obs = t_obs
+        r.visit_events = []
+        sum_t_obs += t_obs
+        n_t_obs += 1
+        put(r, MEASURING, t, t_obs)
+
+    # --- step 4: Returning ends -> Nesting (sharing, opinion, t_diss) -------------
+    def enter_nest(r: Robot, t: int) -> None:
+        nonlocal sum_t_diss, n_t_diss
+        if baseline:
+            stay = 1 + rnd.index(p.init_wait_max)
+        else:
+            if sharing:
+                # robots already nesting before tick t and still nesting now
+                others = [j for j in sorted(nesting) if bots[j].start < t]
+                if loss > 0.0:
+                    others = [j for j in others if rnd.uniform() >= loss]
+                if others:
+                    m = len(others)
+                    for k in range(K):
+                        abar = sum(bots[j].belief[k].a for j in others) / m
+                        bbar = sum(bots[j].belief[k].b for j in others) / m
+                        bl = r.belief[k]
+                        bl.a = (1.0 - w_share) * bl.a + w_share * abar
+                        bl.b = (1.0 - w_share) * bl.b + w_share * bbar
+                    recompute_opinion(r)
+            widths = []
+            for bl in r.belief:
+                lo, hi = credible_interval(bl.a, bl.b, level)
+                widths.append(hi - lo)
+            if p.diss_width == "opinion" and r.opinion >= 0:
+                width = widths[r.opinion]
+            else:
+                width = max(widths)
+            w = width / p.time_scale
+            stay = max(1, math.ceil(min(p.c_diss / (w + p.diss_offset), p.t_diss_max)))
+            sum_t_diss += stay
+            n_t_diss += 1
+        r.bcast = r.opinion
+        r.heard = {}
+        put(r, NESTING, t, stay)
+        if nest_log is not None and not baseline:
+            nest_log["stays"].append((r.idx, t, r.end, r.bcast))
+        nesting.add(r.idx)
+
+    end_tick = p.max_ticks
+    reason = REASON_CODE["timeout"]
+
+    for t in range(p.max_ticks):
+        if t % R == 0:
+            ts_tick.append(t)
+            ts_counts.append(counts_now())
+            ts_events.append(tot_events)
+        changed = False
+
+        due = schedule.pop(t, None)
+        if due:
+            due.sort(key=lambda r: r.idx)
+            for r in due:                                   # 1. Nesting ends
+                if r.state == NESTING and r.end == t:
+                    leave_nest(r, t)
+            for r in due:                                   # 2. Measuring ends
+                if r.state == MEASURING and r.end == t:
+                    end_visit(r, t)
+            for r in due:                                   # 3. Leaving ends
+                if r.state == LEAVING and r.end == t:
+                    enter_area(r, t)
+            for r in due:                                   # 4. Returning ends
+                if r.state == RETURNING and r.end == t:
+                    enter_nest(r, t)
+
+        # the nest is well mixed: every nesting robot hears every other one this tick
+        if not baseline and len(nesting) > 1:
+            for i in nesting:
+                h = bots[i].heard
+                for j in nesting:
+                    if j != i:
+                        h[j] = bots[j].bcast
+
+        ev = rnd.events(t)                                  # 5. hazard events
+        if ev is not None:
+            for k in range(K):
+                c = ev[k]
+                if c:
+                    for r in bots:
+                        if r.state == MEASURING and r.target == k:
+                            r.visit_events.append((t, c))
+
+        if changed:                                         # 6. termination check
+            c = counts_now()
+            if c[K] == 0 and all_decided_tick < 0:
+                all_decided_tick = t
+            if term == "consensus" and c[K] == 0 and max(c[:K]) == N:
+                end_tick, reason = t, REASON_CODE["consensus"]
+                break
+            if term == "opinion" and c[K] == 0:
+                end_tick, reason = t, REASON_CODE["opinion"]
+                break
+
+    final = counts_now()
+    if ts_tick and ts_tick[-1] == end_tick:
+        ts_counts[-1] = final
+        ts_events[-1] = tot_events
+    else:
+        ts_tick.append(end_tick)
+        ts_counts.append(final)
+        ts_events.append(tot_events)
+
+    rec = RepRecord(
+        end_tick=int(end_tick),
+        reason=int(reason),
+        counts=np.asarray(final, dtype=np.int64),
+        events_observed=int(tot_events),
+        visits=np.asarray([sum(r.visits[k] for r in bots) for k in range(K)], dtype=np.int64),
+        samples_per_area=np.asarray([sum(r.events[k] for r in bots) for k in range(K)], dtype=np.int64),
+        all_decided_tick=int(all_decided_tick),
+        sum_t_obs=float(sum_t_obs),
+        n_t_obs=int(n_t_obs),
+        sum_t_diss=float(sum_t_diss),
+        n_t_diss=int(n_t_diss),
+        ts_tick=np.asarray(ts_tick, dtype=np.int64),
+        ts_counts=np.asarray(ts_counts, dtype=np.int64).reshape(len(ts_tick), K + 1),
+        ts_events=np.asarray(ts_events, dtype=np.int64),
+    )
+    if samples:
+        rec.samples = {
+            "robot": np.asarray(s_robot, dtype=np.int64),
+            "area": np.asarray(s_area, dtype=np.int64),
+            "tick": np.asarray(s_tick, dtype=np.int64),
+            "x": np.asarray(s_x, dtype=np.float64),
+            "from_arrival": np.asarray(s_fa, dtype=bool),
+        }
+    if robots:
+        if baseline:
+            a = np.full((N, K), np.nan)
+            b = np.full((N, K), np.nan)
+        else:
+            a = np.asarray([[bl.a for bl in r.belief] for r in bots], dtype=np.float64).reshape(N, K)
+            b = np.asarray([[bl.b for bl in r.belief] for r in bots], dtype=np.float64).reshape(N, K)
+        rec.robots = {
+            "opinion": np.asarray([r.opinion for r in bots], dtype=np.int64),
+            "a": a,
+            "b": b,
+            "events": np.asarray([r.events for r in bots], dtype=np.int64).reshape(N, K),
+            "visits": np.asarray([r.visits for r in bots], dtype=np.int64).reshape(N, K),
+        }
+    return rec
+
+
+def run_batch(params: Params, *, reps: int, seed: int, point: int, first_rep: int,
+              samples: bool, robots: bool) -> list[RepRecord]:
+    """Run repetitions ``first_rep .. first_rep+reps-1``; repetition r draws everything
+    from ``seeding.rep_generator(seed, point, r)``."""
+    return [run_rep(params, rep_generator(seed, point, r), samples=samples, robots=robots)
+            for r in range(first_rep, first_rep + reps)]

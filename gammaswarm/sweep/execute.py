@@ -1,0 +1,265 @@
+"""Running a sweep: tasks, where they run, and the loop that writes their results.
+
+A task is one design point and a block of repetitions. It runs anywhere (this process,
+a local worker process, a Dask worker), calls :func:`gammaswarm.simulate` with the
+sweep seed and the point index, so its rows do not depend on where or when it ran, and
+hands back its tables already in the sweep's schema. Only this process writes files,
+task by task as results arrive, with a bounded number of tasks in flight: memory stays
+flat whatever the size of the sweep, and a Dask cluster needs no shared filesystem.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+from ..params import ConfigError, Params
+from .dataset import SweepDir, Task, conform_table, design_columns, plan_tasks
+from .spec import SweepSpec
+
+__all__ = ["TaskInput", "TaskOutput", "run_task", "run_sweep", "Reporter", "SweepAborted",
+           "default_workers"]
+
+DASK_RETRIES = 3
+
+
+class SweepAborted(RuntimeError):
+    """The sweep stopped before the end (a worker died); what was written is kept."""
+
+
+@dataclass(frozen=True)
+class TaskInput:
+    task: Task
+    params: Params
+    seed: int
+    engine: str
+    record: tuple
+    max_areas: int
+    extra: dict          # constant columns for the non-runs tables
+
+
+@dataclass
+class TaskOutput:
+    task: Task
+    tables: dict          # table name -> DataFrame in the sweep's schema
+    wall_s: float
+
+
+def run_task(inp: TaskInput) -> TaskOutput:
+    """Run one task and return its tables (no I/O)."""
+    from ..api import simulate
+
+    t0 = time.perf_counter()
+    t = inp.task
+    res = simulate(inp.params, reps=t.reps, seed=inp.seed, point=t.point, first_rep=t.first_rep,
+                   samples="samples" in inp.record, robots="robots" in inp.record, engine=inp.engine)
+    tables = {"runs": conform_table(res.runs, inp.max_areas)}
+    for name in inp.record:
+        tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
+    return TaskOutput(t, tables, time.perf_counter() - t0)
+
+
+def limit_threads() -> None:
+    """One Numba thread per worker: the parallelism is across tasks. Before Numba is
+    imported the environment variable does it; after, ``set_num_threads`` (per thread)."""
+    import sys
+    numba = sys.modules.get("numba")
+    if numba is None:
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+    else:
+        numba.set_num_threads(1)
+
+
+def _worker_task(inp: TaskInput) -> TaskOutput:
+    limit_threads()
+    return run_task(inp)
+
+
+def _init_process_worker() -> None:
+    # Ctrl-C reaches the whole process group; the parent alone handles it (and stops us).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    limit_threads()
+
+
+def default_workers() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+# --- backends: run a function over items, yield results as they complete --------------
+
+class SerialBackend:
+    """In this process, one task after the other (``--workers 1``)."""
+
+    description = "this process"
+
+    def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
+        for item in items:
+            yield run_task(item)
+
+    def close(self, abort: bool = False) -> None:
+        pass
+
+
+class ProcessBackend:
+    """Local worker processes (spawned: no state inherited from this process)."""
+
+    def __init__(self, workers: int):
+        import multiprocessing
+        self.workers = workers
+        self.description = f"{workers} local processes"
+        self.executor = ProcessPoolExecutor(max_workers=workers,
+                                            mp_context=multiprocessing.get_context("spawn"),
+                                            initializer=_init_process_worker)
+
+    def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
+        items = iter(items)
+        pending: set = set()
+        window = 2 * self.workers
+
+        def fill():
+            for item in items:
+                pending.add(self.executor.submit(_worker_task, item))
+                if len(pending) >= window:
+                    break
+
+        fill()
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    pending.discard(future)
+                    yield future.result()
+                fill()
+        except BrokenProcessPool:
+            raise SweepAborted("a worker process died (out of memory or killed?)") from None
+
+    def close(self, abort: bool = False) -> None:
+        if abort:
+            # shutdown() alone would wait for the running tasks; stop them now.
+            for proc in list((getattr(self.executor, "_processes", None) or {}).values()):
+                proc.terminate()
+            self.executor.shutdown(wait=True, cancel_futures=True)
+        else:
+            self.executor.shutdown(wait=True)
+
+
+class DaskBackend:
+    """A ``dask.distributed`` cluster: ``address`` of a running scheduler, or ``"local"``
+    for a :class:`LocalCluster` of ``workers`` single-threaded processes. Dask reruns
+    tasks of lost workers by itself; ``retries`` also covers tasks that raised."""
+
+    def __init__(self, address: str | None = None, workers: int = 1, client=None):
+        import logging
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        self.own_client = client is None
+        if client is not None:
+            self.client = client
+        elif address == "local":
+            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR,
+                                        env={"NUMBA_NUM_THREADS": "1"})
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(address, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as e:
+                raise ConfigError(f"cannot connect to the dask scheduler at {address}: {e}") from None
+        self.description = f"dask scheduler {self.client.scheduler.address}"
+
+    def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
+        from distributed import as_completed
+
+        items = iter(items)
+        threads = sum(self.client.nthreads().values()) or 1
+        window = max(2, 2 * threads)
+        queue = as_completed()
+        token = os.urandom(4).hex()
+
+        def submit(item) -> None:
+            queue.add(self.client.submit(_worker_task, item, key=f"gammaswarm-{item.task.name}-{token}",
+                                         pure=False, retries=DASK_RETRIES))
+
+        for item in items:
+            submit(item)
+            if queue.count() >= window:
+                break
+        for future in queue:
+            result = future.result()
+            future.release()
+            yield result
+            nxt = next(items, None)
+            if nxt is not None:
+                submit(nxt)
+
+    def close(self, abort: bool = False) -> None:
+        if self.own_client:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_backend(workers: int | None, scheduler: str | None, client=None):
+    workers = default_workers() if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    if client is not None or scheduler:
+        return DaskBackend(scheduler, workers, client)
+    return SerialBackend() if workers == 1 else ProcessBackend(workers)
+
+
+# --- the sweep ----------------------------------------------------------------------
+
+class Reporter:
+    """What ``run_sweep`` tells about its progress (the CLI shows it; this one is silent)."""
+
+    def start(self, *, spec: SweepSpec, out, backend: str, tasks_total: int, tasks_done: int,
+              runs_done: int, notes: list[str]) -> None: ...
+
+    def task_done(self, task: Task, wall_s: float) -> None: ...
+
+    def stop(self) -> None: ...
+
+
+def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = None,
+              scheduler: str | None = None, client=None, overwrite: bool = False,
+              reporter: Reporter | None = None) -> SweepDir:
+    """Run (or finish) ``spec`` into ``out``; returns the directory once every task is on
+    disk. Rerunning after any interruption completes only the missing tasks."""
+    reporter = reporter or Reporter()
+    sweep_dir = SweepDir(out, spec)
+    done = sweep_dir.open(overwrite=overwrite)
+    tasks = plan_tasks(spec, done)
+    sweep_dir.tasks_total = sweep_dir.tasks_done + len(tasks)
+    complete = False
+    backend = None
+    try:
+        if tasks:
+            n_workers = workers if workers is not None else default_workers()
+            backend = make_backend(min(n_workers, len(tasks)), scheduler, client)
+        reporter.start(spec=spec, out=out, backend=backend.description if backend else "nothing to run",
+                       tasks_total=sweep_dir.tasks_total, tasks_done=sweep_dir.tasks_done,
+                       runs_done=sweep_dir.runs_done, notes=sweep_dir.notes)
+        if backend is not None:
+            max_areas = spec.max_areas
+            inputs = (TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
+                                engine=spec.engine, record=spec.record, max_areas=max_areas,
+                                extra=design_columns(spec, task.point)) for task in tasks)
+            for result in backend.map_unordered(inputs):
+                sweep_dir.write_task(result.task, result.tables)
+                reporter.task_done(result.task, result.wall_s)
+        complete = True
+    finally:
+        reporter.stop()
+        if backend is not None:
+            backend.close(abort=not complete)
+        sweep_dir.close(complete=complete)
+    return sweep_dir

@@ -1,0 +1,336 @@
+"""Sweep files: TOML -> a validated :class:`SweepSpec` with every design point expanded
+into full :class:`~gammaswarm.params.Params`.
+
+Everything a sweep could trip on is checked here, before anything runs or is written:
+unknown keys, types, ranges, empty designs, and every design point through
+``make_params``. Errors are :class:`ConfigError` with one line naming the file and the
+key. The file format is documented in ``docs/sweeps.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..params import PARAMETERS, ConfigError, Params, make_params, unknown_key_error
+from ..result import TABLES
+from .design import (SAMPLE_METHODS, SampleDesign, check_disjoint, cross, grid_points,
+                     is_power_of_two)
+
+__all__ = ["SweepSpec", "DesignPoint", "load_spec", "parse_spec", "DEFAULT_BLOCK"]
+
+DEFAULT_BLOCK = 16
+DEFAULT_SEED = 1
+RECORDABLE = tuple(t for t in TABLES if t != "runs")  # runs are always recorded
+ENGINES = ("fast", "reference")
+TOP_KEYS = ("description", "base", "reps", "seed", "max_ticks", "block", "record", "engine",
+            "grid", "points", "sample")
+SAMPLE_KEYS = ("method", "n", "seed", "ranges", "log")
+FORMAT = "gammaswarm-sweep/1"
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """One configuration of the design: ``index`` is its position in the expansion,
+    ``overrides`` what the design parts set on top of the base, ``params`` the result."""
+
+    index: int
+    overrides: dict
+    params: Params
+
+    @property
+    def label(self) -> str:
+        return design_label(self.overrides)
+
+
+def design_label(overrides: dict) -> str:
+    return ", ".join(f"{k}={format_value(v)}" for k, v in overrides.items()) or "base"
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    source: str
+    base: dict
+    reps: int
+    seed: int
+    block: int
+    record: tuple
+    engine: str
+    max_ticks: int | None
+    grid: dict | None
+    points_list: list | None
+    sample: SampleDesign | None
+    description: str
+    points: tuple            # DesignPoint, in index order
+    design_keys: tuple       # parameters the design varies, in file order
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.points) * self.reps
+
+    @property
+    def max_areas(self) -> int:
+        return max(p.params.n_areas for p in self.points)
+
+    def with_block(self, block: int | None) -> "SweepSpec":
+        if block is None:
+            return self
+        return dataclasses.replace(self, block=_int(block, "block", 1))
+
+    def identity(self) -> dict:
+        """What determines the results: two specs with the same identity produce the
+        same dataset (the block size and the file's formatting do not matter)."""
+        return {"format": FORMAT, "engine": self.engine, "reps": self.reps, "seed": self.seed,
+                "record": sorted(self.record),
+                "points": [p.params.to_dict() for p in self.points]}
+
+    @property
+    def hash(self) -> str:
+        text = json.dumps(self.identity(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def to_toml(self) -> str:
+        """The spec as run, as a sweep file that parses back to the same identity."""
+        lines = [f"# gammaswarm sweep, as run (from {self.source})"]
+        if self.description:
+            lines.append(f"description = {_toml(self.description)}")
+        lines += [f"reps = {self.reps}", f"seed = {self.seed}", f"block = {self.block}",
+                  f"record = {_toml(list(self.record))}", f"engine = {_toml(self.engine)}"]
+        if self.max_ticks is not None:
+            lines.append(f"max_ticks = {self.max_ticks}")
+        lines += _toml_table("base", self.base)
+        if self.grid is not None:
+            lines += _toml_table("grid", self.grid)
+        for point in self.points_list or []:
+            lines += _toml_table("points", point, array=True)
+        if self.sample is not None:
+            s = self.sample
+            head = {"method": s.method, "n": s.n, "seed": s.seed}
+            if s.log:
+                head["log"] = [k for k in s.ranges if k in s.log]
+            lines += _toml_table("sample", head)
+            lines += _toml_table("sample.ranges", {k: list(v) for k, v in s.ranges.items()})
+        return "\n".join(lines) + "\n"
+
+
+# --- loading ---------------------------------------------------------------------
+
+def load_spec(path: str | Path) -> SweepSpec:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ConfigError(f"cannot read sweep file {path}: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: invalid TOML: {e}") from None
+    return parse_spec(data, source=str(path))
+
+
+def parse_spec(data: dict, source: str = "<sweep>") -> SweepSpec:
+    try:
+        return _parse(data, source)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def _parse(data: dict, source: str) -> SweepSpec:
+    _check_keys(data, TOP_KEYS, "key", "in the sweep file")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"description must be a string, got {description!r}")
+    base = _param_table(data.get("base", {}), "base")
+    reps = _int(data.get("reps", 1), "reps", 1)
+    seed = _int(data.get("seed", DEFAULT_SEED), "seed", 0)
+    block = _int(data.get("block", DEFAULT_BLOCK), "block", 1)
+    record = _record(data.get("record", ["timeseries"]))
+    engine = data.get("engine", "fast")
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    max_ticks = data.get("max_ticks")
+    fixed = dict(base)
+    if max_ticks is not None:
+        if "max_ticks" in base:
+            raise ConfigError("max_ticks is given both at the top level and in [base]; keep one")
+        max_ticks = _int(max_ticks, "max_ticks", 1)
+        fixed["max_ticks"] = max_ticks
+    try:
+        make_params(fixed)
+    except ConfigError as e:
+        raise ConfigError(f"base: {e}") from None
+
+    grid = _grid(data["grid"]) if "grid" in data else None
+    points_list = _points(data["points"]) if "points" in data else None
+    sample = _sample(data["sample"]) if "sample" in data else None
+
+    parts = {"grid": grid_points(grid) if grid is not None else [{}],
+             "points": points_list if points_list is not None else [{}],
+             "sample": sample.points() if sample is not None else [{}]}
+    check_disjoint(parts)
+    design = []
+    for index, combo in enumerate(cross(*parts.values())):
+        overrides = {k: v for part in combo for k, v in part.items()}
+        try:
+            params = make_params(fixed | overrides)
+        except ConfigError as e:
+            raise ConfigError(f"design point {index} ({design_label(overrides)}): {e}") from None
+        design.append(DesignPoint(index, overrides, params))
+    keys: dict[str, None] = {}
+    for overrides in (*parts["grid"], *parts["points"], *parts["sample"]):
+        keys.update(dict.fromkeys(overrides))
+    return SweepSpec(source=source, base=base, reps=reps, seed=seed, block=block, record=record,
+                     engine=engine, max_ticks=max_ticks, grid=grid, points_list=points_list,
+                     sample=sample, description=description, points=tuple(design),
+                     design_keys=tuple(keys))
+
+
+# --- parts -------------------------------------------------------------------------
+
+def _check_keys(table: dict, valid, what: str, where: str) -> None:
+    for key in table:
+        if key not in valid:
+            raise ConfigError(f"unknown {what} {key!r} {where}; valid keys: {', '.join(valid)}")
+
+
+def _param_table(table: Any, where: str) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table of parameters, got {table!r}")
+    for key, value in table.items():
+        if key not in PARAMETERS:
+            raise ConfigError(f"{where}: {unknown_key_error(key)}")
+        if isinstance(value, dict):
+            raise ConfigError(f"{where}.{key} must be a value, not a table")
+    return dict(table)
+
+
+def _grid(grid: Any) -> dict:
+    grid = _param_table(grid, "grid")
+    if not grid:
+        raise ConfigError("grid is empty: give at least one parameter and its list of values")
+    for key, values in grid.items():
+        if not isinstance(values, list):
+            raise ConfigError(f"grid.{key} must be a list of values, got {values!r}")
+        if not values:
+            raise ConfigError(f"grid.{key} is empty: give at least one value")
+        if key == "rates" and not all(isinstance(v, list) for v in values):
+            raise ConfigError("grid.rates must be a list of rate lists, e.g. "
+                              "[[5e-5, 1e-4], [5e-5, 6.67e-5]]")
+    return grid
+
+
+def _points(points: Any) -> list:
+    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+        raise ConfigError("points must be an array of tables ([[points]] sections)")
+    if not points:
+        raise ConfigError("points is empty: give at least one [[points]] table")
+    return [_param_table(p, f"points[{i}]") for i, p in enumerate(points)]
+
+
+def _sample(sample: Any) -> SampleDesign:
+    if not isinstance(sample, dict):
+        raise ConfigError("sample must be a table ([sample])")
+    _check_keys(sample, SAMPLE_KEYS, "key", "in [sample]")
+    method = sample.get("method")
+    if method not in SAMPLE_METHODS:
+        raise ConfigError(f"sample.method must be one of {', '.join(SAMPLE_METHODS)}; got {method!r}")
+    if "n" not in sample:
+        raise ConfigError("sample.n is missing: how many points to draw")
+    n = _int(sample["n"], "sample.n", 1)
+    if method == "sobol" and not is_power_of_two(n):
+        raise ConfigError(f"sample.n must be a power of 2 for sobol (its balance needs it), got {n}")
+    seed = _int(sample.get("seed", 0), "sample.seed", 0)
+    ranges_in = sample.get("ranges")
+    if not isinstance(ranges_in, dict) or not ranges_in:
+        raise ConfigError("sample.ranges must be a non-empty table: parameter = [lo, hi]")
+    ranges, integer = {}, set()
+    for key, rng in ranges_in.items():
+        if key not in PARAMETERS:
+            raise ConfigError(f"sample.ranges: {unknown_key_error(key)}")
+        kind = PARAMETERS[key].type
+        if kind not in ("int", "float"):
+            raise ConfigError(f"sample.ranges.{key}: only numeric parameters can be sampled; "
+                              f"vary {key} with grid or points")
+        if (not isinstance(rng, list) or len(rng) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)
+                or not all(math.isfinite(v) for v in rng)):
+            raise ConfigError(f"sample.ranges.{key} must be [lo, hi] with two finite numbers, got {rng!r}")
+        lo, hi = rng
+        if kind == "int":
+            if not all(float(v).is_integer() for v in rng):
+                raise ConfigError(f"sample.ranges.{key}: {key} is an integer, so lo and hi must be "
+                                  f"integers, got {rng!r}")
+            lo, hi = int(lo), int(hi)
+            integer.add(key)
+        else:
+            lo, hi = float(lo), float(hi)
+        if not lo < hi:
+            raise ConfigError(f"sample.ranges.{key}: lo must be < hi, got {rng!r}")
+        ranges[key] = (lo, hi)
+    log = sample.get("log", [])
+    if not isinstance(log, list) or not all(isinstance(k, str) for k in log):
+        raise ConfigError(f"sample.log must be a list of parameter names, got {log!r}")
+    for key in log:
+        if key not in ranges:
+            raise ConfigError(f"sample.log: {key!r} has no range in [sample.ranges]")
+        if ranges[key][0] <= 0:
+            raise ConfigError(f"sample.log: {key} needs lo > 0 for a log scale, got {ranges[key][0]}")
+    return SampleDesign(method=method, n=n, seed=seed, ranges=ranges, integer=frozenset(integer),
+                        log=frozenset(log))
+
+
+def _record(record: Any) -> tuple:
+    if isinstance(record, str):
+        record = [record]
+    if not isinstance(record, list):
+        raise ConfigError(f"record must be a list of table names, got {record!r}")
+    for name in record:
+        if name not in RECORDABLE:
+            raise ConfigError(f"record: unknown table {name!r}; valid: {', '.join(RECORDABLE)} "
+                              f"(runs are always recorded)")
+    return tuple(t for t in RECORDABLE if t in record)
+
+
+def _int(value: Any, name: str, lo: int) -> int:
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} must be an integer, got {value!r}")
+    if value < lo:
+        raise ConfigError(f"{name} must be >= {lo}, got {value}")
+    return value
+
+
+# --- formatting ------------------------------------------------------------------
+
+def format_value(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(format_value(x) for x in v) + "]"
+    return str(v).lower() if isinstance(v, bool) else str(v)
+
+
+def _toml(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # JSON string escapes are valid TOML basic strings
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def _toml_table(name: str, table: dict, array: bool = False) -> list[str]:
+    head = f"[[{name}]]" if array else f"[{name}]"
+    return ["", head] + [f"{k} = {_toml(v)}" for k, v in table.items()]

@@ -1,0 +1,85 @@
+"""Small, scaled-down configurations for two-sample tests of the fast engine against the
+reference twin (``gammaswarm/reference.py``).
+
+Each entry is a dict of ``make_params`` overrides. Time is shrunk about 400x from the
+paper's (rates ~1/50 per tick instead of ~1/20000; prior (2, 10) instead of (2, 4000);
+the high prior 200 = 20 x the prior, as 80000 vs 4000), with the nest made busy enough
+that votes and sharing matter: 6 robots, travel 5 ticks, first nest stay uniform on
+[1, 20], ``time_scale`` 10, ``c_diss`` 100 and ``t_diss_max`` 50 (t_diss ~24 ticks at
+the prior, up to the cap 50 later; t_obs ~300), ``obs_factor`` 6 (with the literal 2
+the interarrival estimator is so biased short that scaled-down runs rarely separate
+even 2:1 rates). Easy = rates 2:1 with a ring buffer of 30 samples; difficult = 4:3
+with a buffer of 200 (both buffers do evict within a run).
+
+On the twin (24 reps, seed 3) nearly every run ends by consensus/opinion well before
+``max_ticks`` (at most 1 timeout in 24 per scenario); ``equal_rates`` and
+``diss_opinion`` run a fixed horizon (termination none). Twin cost: 2-70 ms per rep.
+With 6 robots the vote matters (in dmmd_difficult, removing ballots with message_loss
+0.999 moves the median end tick from 7.0e4 to 4.2e4 and the visit split from 1090:240
+to 710:350) and so does the warm-up (warmup30 vs dmmd_easy: median end 5.8e3 vs
+1.1e4; with warm-up 8 the second visit always goes to the other area).
+"""
+
+from __future__ import annotations
+
+EASY = [1 / 50, 1 / 25]
+DIFFICULT = [1 / 50, 1 / 37.5]
+
+COMMON = dict(
+    n_robots=6,
+    travel_ticks=5,
+    init_wait_max=20,
+    prior_a=2.0,
+    prior_b=10.0,
+    time_scale=10.0,
+    c_diss=100.0,
+    t_diss_max=50,
+    obs_factor=6.0,
+    warmup_samples=8,
+    record_every=1000,
+    termination="consensus",
+)
+
+
+def _s(**kw) -> dict:
+    d = dict(COMMON)
+    d.update(kw)
+    return d
+
+
+_EASY = dict(rates=EASY, ci_window=30, max_ticks=60_000)
+_DIFF = dict(rates=DIFFICULT, ci_window=200, max_ticks=200_000)
+_HP = dict(prior_b=200.0)          # dmmd_high_prior: 20 x the prior, as in the paper
+_BASE = dict(base_t_obs=5.0)       # baseline: initial timer, 1/10 of the safe mean gap
+
+SCENARIOS: dict[str, dict] = {
+    # each algorithm, easy (2:1) and difficult (4:3)
+    "dmmd_easy": _s(algorithm="dmmd", **_EASY),
+    "dmmd_difficult": _s(algorithm="dmmd", **_DIFF),
+    "sharing_easy": _s(algorithm="dmmd_sharing", **_EASY),
+    "sharing_difficult": _s(algorithm="dmmd_sharing", **_DIFF),
+    "high_prior_easy": _s(algorithm="dmmd_high_prior", **(_EASY | dict(max_ticks=100_000)), **_HP),
+    "high_prior_difficult": _s(algorithm="dmmd_high_prior", **_DIFF, **_HP),
+    "baseline_easy": _s(algorithm="baseline", **_EASY, **_BASE),
+    "baseline_difficult": _s(algorithm="baseline", **_DIFF, **_BASE),
+    # structure
+    "one_robot": _s(algorithm="dmmd", **(_EASY | dict(n_robots=1))),
+    "three_areas": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 20, 1 / 50, 1 / 25],
+                                                         max_ticks=100_000))),
+    "swapped": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 25, 1 / 50]))),
+    "swapped_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(rates=[1 / 25, 1 / 50]))),
+    "equal_rates": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 40, 1 / 40], termination="none",
+                                                         max_ticks=20_000))),
+    "equal_rates_baseline": _s(algorithm="baseline", **(_EASY | dict(rates=[1 / 40, 1 / 40],
+                                                                      termination="opinion")), **_BASE),
+    # rule variants
+    "exposure": _s(algorithm="dmmd", **(_DIFF | dict(estimator="exposure", ci_window=60))),
+    "ci_window0": _s(algorithm="dmmd", **(_EASY | dict(ci_window=0))),
+    "warmup30": _s(algorithm="dmmd", **(_EASY | dict(warmup_samples=30))),
+    "vote_adopt": _s(algorithm="dmmd", **(_EASY | dict(vote_adopt=True))),
+    "message_loss": _s(algorithm="dmmd_sharing", **(_EASY | dict(message_loss=0.3))),
+    "message_loss_dmmd": _s(algorithm="dmmd", **(_EASY | dict(message_loss=0.3))),
+    "diss_opinion": _s(algorithm="dmmd", **(_EASY | dict(diss_width="opinion", ci_window=0,
+                                                          termination="none", max_ticks=20_000))),
+    "opinion_termination": _s(algorithm="dmmd", **(_DIFF | dict(termination="opinion"))),
+}

@@ -1,0 +1,75 @@
+"""A sweep killed with SIGKILL mid-way and run again equals an uninterrupted sweep
+(issue 3, part 6). The sweep runs as ``python -m gammaswarm sweep`` in its own process
+group; the whole group (command and worker processes) is killed, as in a crash."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from gammaswarm.sweep import load_spec, run_sweep
+
+sys.path.insert(0, str(Path(__file__).parent))
+from sweep_support import BASE, sorted_table, write  # noqa: E402
+
+# 48 tasks of ~50 ms each: long enough to be killed in the middle.
+SPEC = """
+reps = 12
+seed = 11
+block = 2
+max_ticks = 300000
+record = ["timeseries"]
+""" + BASE + """
+[grid]
+algorithm = ["dmmd", "dmmd_sharing", "baseline", "dmmd_high_prior"]
+termination = ["none", "consensus"]
+"""
+
+
+def sweep_command(spec: Path, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "gammaswarm", "sweep", str(spec), "--out", str(out), "--quiet", *extra]
+
+
+@pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs POSIX process groups")
+def test_sigkill_mid_sweep_then_rerun_equals_uninterrupted(tmp_path):
+    spec_file = write(tmp_path, SPEC)
+    spec = load_spec(spec_file)
+    n_tasks = len(spec.points) * 6
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2"), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list((out / "runs").glob("task-*.parquet"))) >= 4:
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()}"
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    done = len(list((out / "runs").glob("task-*.parquet")))
+    print("DONE", done, n_tasks)
+    assert 4 <= done < n_tasks
+    assert json.loads((out / "manifest.json").read_text())["complete"] is False
+
+    rerun = subprocess.run(sweep_command(spec_file, out, "--workers", "1"), capture_output=True,
+                           text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"({done} already done)" in rerun.stderr
+    assert json.loads((out / "manifest.json").read_text())["complete"] is True
+    assert not [p for p in out.rglob(".tmp-*")]
+
+    reference = tmp_path / "uninterrupted"
+    run_sweep(spec, reference, workers=1)
+    for table in ("runs", "timeseries"):
+        pd.testing.assert_frame_equal(sorted_table(out, table), sorted_table(reference, table))
+    assert len(sorted_table(out)) == spec.n_runs
