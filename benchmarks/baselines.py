@@ -98,9 +98,13 @@ def _opinion_np(a, b, lo, hi):
 
 
 def run_numpy(params: Params, reps: int = 64, ticks: int = 20_000, seed: int = 0,
-              record_visits: bool = False) -> BaselineStats:
+              record_visits: bool = False, skip_idle: bool = True) -> BaselineStats:
     """Advance a ``[reps, n_robots]`` batch tick by tick for ``ticks`` ticks (or until
-    every repetition terminated) with NumPy masked updates."""
+    every repetition terminated) with NumPy masked updates.
+
+    ``skip_idle`` (default) skips the transition and event code on ticks where no timer
+    expires or no event happens; ``False`` runs every masked update every tick (on empty
+    masks), the naive way, to show what that costs."""
     p = params
     _check(p)
     R, N, K = int(reps), p.n_robots, p.n_areas
@@ -285,30 +289,30 @@ def run_numpy(params: Params, reps: int = 64, ticks: int = 20_000, seed: int = 0
         timer -= 1
         done = timer == 0
         changed = False
-        if done.any():
+        if not skip_idle or done.any():
             idx = np.flatnonzero(done)
             sd = state.ravel()[idx]
             transitions += len(idx)
             groups = [idx[sd == s] for s in (NEST, MEAS, LEAVE, RET)]   # states before this tick
-            if groups[0].size:
+            if not skip_idle or groups[0].size:
                 changed |= nest_end(*np.divmod(groups[0], N))
-            if groups[1].size:
+            if not skip_idle or groups[1].size:
                 changed |= meas_end(*np.divmod(groups[1], N), t)
-            if groups[2].size:
+            if not skip_idle or groups[2].size:
                 leave_end(*np.divmod(groups[2], N), t)
-            if groups[3].size:
+            if not skip_idle or groups[3].size:
                 changed |= ret_end(*np.divmod(groups[3], N))
         ev = rng.poisson(rates, size=(R, K))
-        if ev.any():
+        if not skip_idle or ev.any():
             seen = np.take_along_axis(ev, target, axis=1) * (state == MEAS) * active[:, None]
             idx = np.flatnonzero(seen)
-            if idx.size:
+            if not skip_idle or idx.size:
                 ri, ni = np.divmod(idx, N)
                 c = seen.ravel()[idx]
                 k = target[ri, ni]
                 if not exposure:
                     push(ri, ni, k, (t - last_ev[ri, ni]).astype(np.float64))
-                    for extra in range(1, int(c.max())):     # several events in one tick: x = 0
+                    for extra in range(1, int(c.max()) if c.size else 0):     # several events in one tick: x = 0
                         more = c > extra
                         push(ri[more], ni[more], k[more], np.zeros(int(more.sum())))
                 last_ev[ri, ni] = t

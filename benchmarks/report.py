@@ -152,11 +152,16 @@ def evaluate_targets(results: dict) -> list[dict]:
     facts = ""
     if npb:
         anchor = SPEC_ANCHORS["numpy_s_per_1e7_ticks_64x50"]
-        facts = (f"NumPy baseline {_s(npb['extrapolated_s_per_horizon'])} per 10^7 ticks of [64, 50] "
-                 f"(SPEC §6 anchor {anchor:.0f} s)")
-        if d:
-            facts += (f"; engine {_s(d['median_s'])}; against the SPEC anchor the speed-up would be "
+        facts = (f"NumPy baseline {_s(npb['extrapolated_s_per_horizon'])} per 10^7 ticks of "
+                 f"[{npb['reps']}, {npb['robots']}] (SPEC §6 anchor for [64, 50]: {anchor:.0f} s)")
+        if d and (npb["reps"], npb["robots"], d["reps"], d["ticks"]) == (64, 50, 64, 10**7):
+            facts += (f"; engine {_s(d['median_s'])}; 2000x needs the engine at <= "
+                      f"{_s(npb['extrapolated_batch_s'] / 2000)}. Against the SPEC anchor the speed-up is "
                       f"{anchor / d['median_s']:,.0f}x")
+            naive = bl.get("numpy_naive")
+            if naive and naive.get("extrapolated_batch_s"):
+                facts += (f", against `numpy_naive` (every masked update every tick, "
+                          f"{_s(naive['extrapolated_batch_s'])}) {naive['extrapolated_batch_s'] / d['median_s']:,.0f}x")
     else:
         facts = _why_not(bl)
     row("speedup_numpy", "engine speed-up over the per-tick NumPy baseline (same batch)", ">= 2000x",
@@ -321,13 +326,15 @@ def _section_compile(c) -> list[str]:
     out = ["## Compilation and cache", ""]
     if not _ok(c):
         return out + [f"Not measured ({_why_not(c)}).", ""]
-    out.append(f"A new Python process with an empty `NUMBA_CACHE_DIR` imports gammaswarm and runs "
-               f"`simulate` for {', '.join(f'`{a}`' for a in c['algorithms'])} ({c['reps']} reps x "
-               f"{_e(c['ticks'])} ticks each); a second process with the same cache directory does the same. "
-               f"Medians of {len(c['runs'])} such pairs.")
+    what = (f"imports gammaswarm and runs `simulate` for {', '.join(f'`{a}`' for a in c['algorithms'])} "
+            f"({c['reps']} reps x {_e(c['ticks'])} ticks each)")
+    if c.get("fresh_cache", True):
+        out.append(f"A new Python process with an empty `NUMBA_CACHE_DIR` {what}; a second process with the "
+                   f"same cache directory does the same. Medians of {len(c['runs'])} such pairs; process "
+                   "wall includes the interpreter's start.")
+    else:
+        out.append(f"Quick mode: no cold-cache process; one new process on the default Numba cache {what}.")
     out.append("")
-    if not c.get("fresh_cache", True):
-        out += ["Quick mode: no cold-cache process; one process on the default Numba cache.", ""]
     out.append(_table(["process", "process wall", "import", "first simulate", "cache files after"],
                       [["cold (empty cache)", _s(c["cold_process_s"]), _s(c["cold_import_s"]),
                         _s(c["cold_first_call_s"]), _g(c["cache_files"])],
@@ -351,6 +358,9 @@ def _section_baselines(bl, batch) -> list[str]:
     out.append("- **NumPy**: one `[reps, robots]` batch; every tick whole-array timer updates and "
                "Poisson counts for each `[rep, area]`; robots whose state ends are updated through masks, "
                "the credible interval computed with `scipy.special.gammaincinv` on the masked subset.")
+    out.append("- **numpy_naive** (for reference only): the same code with the idle-tick shortcuts off, "
+               "so every masked update runs every tick on possibly empty masks; same results, same "
+               "random stream.")
     out.append("- **pure Python**: robot objects, a loop over all robots every tick (the original "
                "simulator's way, without physics or drawing); repetitions run one after another, so a "
                f"{bl['batch_reps']}-rep batch costs {bl['batch_reps']} runs.")
@@ -359,8 +369,9 @@ def _section_baselines(bl, batch) -> list[str]:
     eng = d["median_s"] if d else None
     rows = []
     anchors = {"numpy": SPEC_ANCHORS["numpy_s_per_1e7_ticks_64x50"],
+               "numpy_naive": SPEC_ANCHORS["numpy_s_per_1e7_ticks_64x50"],
                "python": SPEC_ANCHORS["python_s_per_1e7_tick_run"]}
-    for name in ("numpy", "python"):
+    for name in ("numpy", "numpy_naive", "python"):
         m = bl.get(name)
         if not m:
             continue
@@ -368,7 +379,7 @@ def _section_baselines(bl, batch) -> list[str]:
         rows.append([name, f"[{m['reps']}, {m['robots']}]", _e(m["slice_ticks"]), _s(m["median_s"]),
                      f"{m['s_per_tick'] * 1e6:.3g} µs", _g(m["ns_per_change"]),
                      _s(m["extrapolated_s_per_horizon"]),
-                     _s(anchors[name]) + (" per [64, 50] batch" if name == "numpy" else " per run"),
+                     _s(anchors[name]) + (" per run" if name == "python" else " per [64, 50] batch"),
                      _s(batch_s), _s(eng),
                      f"{batch_s / eng:,.0f}x" if (batch_s and eng) else "n/a"])
     out.append(_table(["baseline", "shape", "slice ticks", "slice time", "per tick", "ns / state change",
@@ -376,11 +387,13 @@ def _section_baselines(bl, batch) -> list[str]:
                        f"{bl['batch_reps']}-rep {_e(H)}-tick batch (extrap.)", "engine, same batch",
                        "speed-up"], rows))
     out.append("")
-    out.append("Our baselines come out faster than the SPEC §6 anchors: they skip the transition code "
-               "on ticks where no timer expires and touch robots only on ticks with an event, so what "
-               "remains per tick is a handful of whole-array operations (NumPy) or one pass over the "
-               "robots (Python). A less careful per-tick code that applies every masked update every "
-               "tick would be slower, and the speed-ups larger.")
+    out.append("The speed-up target is judged against `numpy`, the faster of the two NumPy variants. It "
+               "comes out faster than the SPEC §6 anchor because it skips the transition code on ticks "
+               "where no timer expires and touches robots only on ticks with an event, so what remains "
+               "per tick is a handful of whole-array operations (timer decrement and compare, one "
+               "Poisson draw per `[rep, area]`); `numpy_naive` shows the cost without those shortcuts. "
+               "Likewise the pure-Python loop is inlined (no method call per robot), hence below the "
+               "anchor's minimal loop.")
     return out + [""]
 
 
@@ -413,15 +426,20 @@ def render_plot(results: dict, path: Path) -> bool:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
-    compact = FuncFormatter(lambda v, _: f"{v:.2g}")
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+    compact = FuncFormatter(lambda v, _: f"{v:.3g}")
 
-    def style(ax, x):
+    def xlabel(v, _):
+        v = int(round(v))
+        return _e(v) if v >= 1000 and 10 ** round(math.log10(v)) == v else str(v)
+
+    def style(ax, x, y):
         ax.xaxis.set_major_locator(FixedLocator(x))
         ax.xaxis.set_minor_locator(NullLocator())
-        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _e(int(round(v)))))
-        ax.yaxis.set_minor_formatter(compact)
+        ax.xaxis.set_major_formatter(FuncFormatter(xlabel))
+        ax.tick_params(axis="x", labelsize=8)
         ax.yaxis.set_major_formatter(compact)
+        ax.yaxis.set_minor_formatter(compact if max(y) < 10 * min(y) else NullFormatter())
         ax.tick_params(axis="y", which="minor", labelsize=7)
         ax.grid(True, which="both", alpha=0.3)
 
@@ -437,14 +455,14 @@ def render_plot(results: dict, path: Path) -> bool:
         ax.loglog(x, [t[0] * xi / x[0] for xi in x], ":", color="grey", label="slope 1")
         ax.set_title(AXIS_TITLES[axis])
         ax.set_ylabel("engine seconds" if j == 0 else "")
-        style(ax, x)
+        style(ax, x, t)
         if j == 0:
             ax.legend(fontsize=8)
         ax = axs[1][j]
         ax.loglog(x, c, "s-", color="C1")
         ax.set_xlabel(AXIS_TITLES[axis])
         ax.set_ylabel("ns per state change" if j == 0 else "")
-        style(ax, x)
+        style(ax, x, c)
     fig.suptitle("gammaswarm engine scaling (dmmd, termination none)"
                  + (" [quick mode]" if results.get("mode") == "quick" else ""))
     fig.tight_layout()

@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-ALGORITHMS = ("baseline", "dmmd", "dmmd_sharing", "dmmd_high_prior")
+from gammaswarm.params import ALGORITHM_NAMES as ALGORITHMS  # noqa: E402  (every registered one)
 MEASUREMENTS = ("batch", "paper", "scaling", "compile", "baselines")
 
 # SPEC.md section 6 anchors (seconds per 10^7 ticks), shown beside our own baselines.
@@ -53,9 +53,10 @@ SIZES: dict[str, dict[str, Any]] = {
             "areas": {"values": [2, 4, 8, 16], "reps": 8, "robots": 50, "ticks": 10**7},
         },
         "compile": {"repeats": 3, "reps": 2, "ticks": 10**5, "algorithms": list(ALGORITHMS),
-                    "timeout_s": 600, "fresh_cache": True},
+                    "timeout_s": 600, "fresh_cache": True, "budget_s": 240},
         "baselines": {"repeats": 3, "numpy_reps": 64, "robots": 50, "numpy_ticks": 10**5,
-                      "python_ticks": 2 * 10**5, "horizon": 10**7, "batch_reps": 64},
+                      "naive_ticks": 2 * 10**4, "python_ticks": 2 * 10**5, "horizon": 10**7,
+                      "batch_reps": 64},
     },
     "quick": {
         "batch": {"reps": 2, "ticks": 10**4, "repeats": 2, "budget_s": 5},
@@ -69,9 +70,9 @@ SIZES: dict[str, dict[str, Any]] = {
         },
         # quick: no cold compile (it alone can exceed a minute); one process on the default cache
         "compile": {"repeats": 1, "reps": 1, "ticks": 10**3, "algorithms": ["dmmd"], "timeout_s": 300,
-                    "fresh_cache": False},
+                    "fresh_cache": False, "budget_s": 60},
         "baselines": {"repeats": 1, "numpy_reps": 4, "robots": 10, "numpy_ticks": 2000,
-                      "python_ticks": 2000, "horizon": 10**7, "batch_reps": 64},
+                      "naive_ticks": 500, "python_ticks": 2000, "horizon": 10**7, "batch_reps": 64},
     },
 }
 
@@ -272,7 +273,11 @@ def measure_compile(cfg: Config) -> dict:
     algs = ",".join(s["algorithms"])
     fresh = s["fresh_cache"]
     pairs = []
+    t_start = time.perf_counter()
     for i in range(s["repeats"]):
+        spent = time.perf_counter() - t_start
+        if pairs and spent + spent / len(pairs) > s["budget_s"]:
+            break                                   # fewer pairs when compilation is slow
         cache = Path(tempfile.mkdtemp(prefix="gs-numba-cache-"))
         try:
             env = dict(os.environ, NUMBA_CACHE_DIR=str(cache)) if fresh else None
@@ -433,21 +438,23 @@ def measure_baselines(cfg: Config) -> dict:
     H = s["horizon"]
     p = make_params(algorithm="dmmd", env="easy", termination="none", max_ticks=H, n_robots=s["robots"])
     out = {"horizon": H, "batch_reps": s["batch_reps"], "robots": s["robots"]}
-    specs = (("numpy", lambda: run_numpy(p, reps=s["numpy_reps"], ticks=s["numpy_ticks"], seed=1),
-              s["numpy_reps"], s["numpy_ticks"]),
-             ("python", lambda: run_python(p, ticks=s["python_ticks"], seed=1), 1, s["python_ticks"]))
-    for name, fn, reps, ticks in specs:
+    R = s["numpy_reps"]
+    specs = (  # name, run(ticks, seed), reps, slice ticks
+        ("numpy", lambda n, sd: run_numpy(p, reps=R, ticks=n, seed=sd), R, s["numpy_ticks"]),
+        ("numpy_naive", lambda n, sd: run_numpy(p, reps=R, ticks=n, seed=sd, skip_idle=False), R,
+         s["naive_ticks"]),
+        ("python", lambda n, sd: run_python(p, ticks=n, seed=sd), 1, s["python_ticks"]))
+    for name, run, reps, ticks in specs:
         cfg.log(f"  baseline {name}: {reps} reps x {s['robots']} robots, {ticks:.0e}-tick slice")
         warm_ticks = max(ticks // 10, 100)
-        warm = (lambda: run_numpy(p, reps=reps, ticks=warm_ticks, seed=2)) if name == "numpy" else \
-               (lambda: run_python(p, ticks=warm_ticks, seed=2))
-        tc = time_call(fn, s["repeats"], warmup=warm)
+        tc = time_call(lambda: run(ticks, 1), s["repeats"], warmup=lambda: run(warm_ticks, 2),
+                       budget_s=30)
         st = tc["values"][-1]
         walls = [v.wall_s for v in tc["values"]]          # loop time only, as measured inside
         per_tick = statistics.median(walls) / st.ticks
         per_run = per_tick * H                             # one batch of `reps` reps for H ticks
         batch = per_run * (s["batch_reps"] / reps)         # python: reps run one after another
-        if name == "numpy" and reps != s["batch_reps"]:
+        if name != "python" and reps != s["batch_reps"]:
             batch = None                                   # a different batch shape is not scaled
         out[name] = {"reps": reps, "robots": s["robots"], "slice_ticks": st.ticks, "times_s": walls,
                      "median_s": statistics.median(walls), "s_per_tick": per_tick,

@@ -1,6 +1,3 @@
-"""``python -m gammaswarm``: the same as the ``gammaswarm`` command."""
-
 from .cli import main
 
-if __name__ == "__main__":
-    main()
+main()

@@ -12,10 +12,10 @@ blocks for speed; every tick still gets its own independent Poisson count).
 
 Bookkeeping conventions (docs/model.md leaves these open):
 
-* a visit's samples, events and the visit itself are booked when its Measuring ends
-  (step 2, when the belief is updated); a visit still under way at the end of a run is
-  not counted in ``events_observed``/``visits``/``samples`` (its ``t_obs`` is: t_obs is
-  counted on entering Measuring);
+* events (``events_observed``, ``samples_<k>``, a robot's ``events``, the samples table)
+  are booked when they happen (step 5), so a visit cut off by the end of the run still
+  counts what it saw; the visit itself (``visits``) and the belief update are booked when
+  Measuring ends (step 2); ``t_obs`` is counted on entering Measuring;
 * a "sample" is one observed event with its interarrival time ``x`` (from arrival for
   the first event of a visit, from the previous event otherwise) for every algorithm
   and estimator; under ``exposure`` and ``baseline`` the belief does not use ``x`` but
@@ -347,20 +347,10 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
 
     # --- step 2: Measuring ends -> Returning (belief update, opinion) -------------
     def end_visit(r: Robot, t: int) -> None:
-        nonlocal tot_events
         k = r.target
         smp = visit_samples(r.start, r.visit_events)
         n = len(smp)
-        r.events[k] += n
         r.visits[k] += 1
-        tot_events += n
-        if samples:
-            for x, e, fa in smp:
-                s_robot.append(r.idx)
-                s_area.append(k)
-                s_tick.append(e)
-                s_x.append(float(x))
-                s_fa.append(fa)
         if visit_log is not None:
             visit_log.append((r.idx, k, r.start, r.t_obs, n))
         if baseline:
@@ -490,7 +480,18 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                 if c:
                     for r in bots:
                         if r.state == MEASURING and r.target == k:
+                            prev = r.visit_events[-1][0] if r.visit_events else r.start
+                            first = not r.visit_events
                             r.visit_events.append((t, c))
+                            r.events[k] += c
+                            tot_events += c
+                            if samples:
+                                for j in range(c):
+                                    s_robot.append(r.idx)
+                                    s_area.append(k)
+                                    s_tick.append(t)
+                                    s_x.append(float(t - prev if j == 0 else 0))
+                                    s_fa.append(first and j == 0)
 
         if changed:                                         # 6. termination check
             c = counts_now()

@@ -184,7 +184,8 @@ def test_events_per_visit_are_poisson_and_shared():
             i += nv
     assert at_first > 0 and at_last > 0
     # samples, visits, events are consistent with the record
-    assert rec.events_observed == len(s["tick"]) == int(n.sum())
+    # events are booked when they happen: a visit cut off by the end of the run adds some
+    assert rec.events_observed == len(s["tick"]) >= int(n.sum())
     assert rec.visits.sum() == V
 
 
@@ -213,17 +214,20 @@ def test_belief_equals_prior_plus_own_samples():
     """N=1 (no sharing): a = prior_a + (samples in window), b = prior_b + their sum."""
     for W in (0, 5):
         p = small(n_robots=1, rates=EASY, termination="none", max_ticks=8_000, ci_window=W)
-        rec = rec_of(p, seed=4, samples=True, robots=True)
+        log = []
+        rec = rec_of(p, seed=4, samples=True, robots=True, visit_log=log)
         s = rec.samples
         for k in range(2):
-            x = s["x"][s["area"] == k]
+            seen = s["x"][s["area"] == k]
+            # the belief holds completed visits only; a visit cut off at the end does not count
+            x = seen[:sum(v[4] for v in log if v[1] == k)]
             assert len(x) > W
             kept = x if W == 0 else x[-W:]
             assert rec.robots["a"][0, k] == pytest.approx(p.prior_a + len(kept))
             assert rec.robots["b"][0, k] == pytest.approx(p.prior_b + kept.sum())
-            assert rec.robots["events"][0, k] == len(x) == rec.samples_per_area[k]
+            assert rec.robots["events"][0, k] == len(seen) == rec.samples_per_area[k]
         first = s["from_arrival"]
-        assert first.sum() <= rec.visits.sum() and (s["x"] >= 0).all()
+        assert first.sum() <= rec.visits.sum() + 1 and (s["x"] >= 0).all()  # +1: a cut-off visit
 
 
 def test_exposure_belief_equals_prior_plus_visits():

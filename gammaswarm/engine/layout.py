@@ -145,7 +145,7 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
         ev_time=z(R, K, dtype=f64), ev_tick=z(R, K), n_meas=z(R, K), meas_list=z(R, K, N),
         occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
-        pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.ascontiguousarray(rng_states),
+        pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
         scratch_i=z(R, K), scratch_f=z(R, 2, K, dtype=f64),
     )
 

@@ -142,10 +142,14 @@ class ProcessBackend:
 
     def close(self, abort: bool = False) -> None:
         if abort:
-            # shutdown() alone would wait for the running tasks; stop them now.
-            for proc in list((getattr(self.executor, "_processes", None) or {}).values()):
-                proc.terminate()
-            self.executor.shutdown(wait=True, cancel_futures=True)
+            # shutdown() alone would wait for the running tasks: kill the workers, then
+            # do not wait on the pool's queues (a worker may have died holding a lock).
+            processes = list((getattr(self.executor, "_processes", None) or {}).values())
+            for proc in processes:
+                proc.kill()
+            for proc in processes:
+                proc.join(timeout=5)
+            self.executor.shutdown(wait=False, cancel_futures=True)
         else:
             self.executor.shutdown(wait=True)
 

@@ -1,0 +1,50 @@
+"""Human-readable summaries of results (rich tables), shared by `run` and `sweep`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from rich.console import Console
+from rich.table import Table
+
+
+def summarize_runs(runs: pd.DataFrame) -> dict:
+    """Headline numbers of a set of runs."""
+    acc = runs["accuracy"].astype(float)
+    return {
+        "runs": len(runs),
+        "accuracy_mean": float(acc.mean()) if acc.notna().any() else float("nan"),
+        "fully_correct": int((acc == 1.0).sum()),
+        "end_tick_median": float(runs["end_tick"].median()),
+        "timeouts": int((runs["reason"] == "timeout").sum()),
+        "events_median": float(runs["events_observed"].median()),
+    }
+
+
+def _fmt(x: float) -> str:
+    if x != x:
+        return "n/a"
+    return f"{x:.3g}" if abs(x) < 1e4 else f"{x:.3e}"
+
+
+def print_run_summary(res, out=None, quiet: bool = False) -> None:
+    s = summarize_runs(res.runs)
+    p = res.params
+    console = Console(stderr=False, highlight=False)
+    line = (f"{p.algorithm} {p.env} {p.termination}: {s['runs']} runs, accuracy {_fmt(s['accuracy_mean'])}"
+            f" ({s['fully_correct']} fully correct), median end tick {_fmt(s['end_tick_median'])},"
+            f" timeouts {s['timeouts']}, median events observed {_fmt(s['events_median'])}")
+    if quiet:
+        print(line)
+        return
+    t = Table(title=f"gammaswarm run: {p.algorithm}, env {p.env} {list(p.rates)}, termination {p.termination}, "
+                    f"preset {p.preset}")
+    for col in ("runs", "accuracy (mean)", "fully correct", "end tick (median)", "timeouts",
+                "events observed (median)", "wall s"):
+        t.add_column(col, justify="right")
+    t.add_row(str(s["runs"]), _fmt(s["accuracy_mean"]), str(s["fully_correct"]), _fmt(s["end_tick_median"]),
+              str(s["timeouts"]), _fmt(s["events_median"]), f"{res.meta.get('wall_s', float('nan')):.2f}")
+    console.print(t)
+    if out is not None:
+        console.print(f"wrote {out}/runs, {out}/timeseries" + "".join(
+            f", {out}/{n}" for n in ("samples", "robots") if getattr(res, n) is not None))
