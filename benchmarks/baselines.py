@@ -312,7 +312,8 @@ def run_numpy(params: Params, reps: int = 64, ticks: int = 20_000, seed: int = 0
                 k = target[ri, ni]
                 if not exposure:
                     push(ri, ni, k, (t - last_ev[ri, ni]).astype(np.float64))
-                    for extra in range(1, int(c.max()) if c.size else 0):     # several events in one tick: x = 0
+                    # several events in one tick: the further samples are x = 0
+                    for extra in range(1, int(c.max()) if c.size else 0):
                         more = c > extra
                         push(ri[more], ni[more], k[more], np.zeros(int(more.sum())))
                 last_ev[ri, ni] = t

@@ -76,6 +76,15 @@ def test_baseline_decides_like_the_model(impl):
     assert st.counts[p.correct_area] == 8 * p.n_robots
 
 
+def test_numpy_naive_variant_does_the_same_run():
+    """skip_idle only skips work on empty masks: same stream, same results."""
+    p = make_params(FAST, n_robots=4, algorithm="dmmd_sharing")
+    a = run_numpy(p, reps=3, ticks=3_000, seed=5)
+    b = run_numpy(p, reps=3, ticks=3_000, seed=5, skip_idle=False)
+    assert (a.transitions, a.events_observed) == (b.transitions, b.events_observed)
+    assert (a.visits == b.visits).all() and (a.counts == b.counts).all()
+
+
 def test_baselines_reject_the_non_bayesian_baseline():
     with pytest.raises(ValueError):
         run_numpy(make_params(algorithm="baseline"), reps=1, ticks=10)

@@ -8,6 +8,9 @@ nothing of files, the CLI or pandas.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from ..params import Params
@@ -19,12 +22,29 @@ from .quantile import tables
 __all__ = ["run_batch"]
 
 
-def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int):
+def default_threads() -> int:
+    """Threads for one batch: $GAMMASWARM_THREADS, else every core."""
+    env = os.environ.get("GAMMASWARM_THREADS")
+    if env:
+        return max(1, int(env))
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+
+def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: int | None = None):
     st = allocate_state(p, reps, states)
     out = allocate_output(p, reps, capacity)
     from .kernel import run_reps
 
-    run_reps(kp, tables(p.ci_level), st, out, np.arange(reps, dtype=np.int64))
+    tab = tables(p.ci_level)
+    threads = min(threads or default_threads(), reps)
+    # contiguous blocks, so threads never write neighbouring repetitions' counters
+    blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
+    if threads == 1:
+        run_reps(kp, tab, st, out, blocks[0])
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            for f in [pool.submit(run_reps, kp, tab, st, out, b) for b in blocks]:
+                f.result()
     return st, out
 
 

@@ -1,11 +1,11 @@
 """Choosing among areas: extremes with uniformly random tie-breaks."""
 
-from .jit import step
+from .jit import leaf
 
 from .rng import randint
 
 
-@step
+@leaf
 def argmax_random(values, n, rng):
     """Index of the largest of values[:n], ties broken uniformly at random."""
     best = values[0]
@@ -29,7 +29,7 @@ def argmax_random(values, n, rng):
     return -1
 
 
-@step
+@leaf
 def argmin_random(values, n, rng):
     """Index of the smallest of values[:n], ties broken uniformly at random."""
     best = values[0]

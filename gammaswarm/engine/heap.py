@@ -7,33 +7,33 @@ timer, so the heap never grows: a transition replaces the top with the robot's n
 Cost per state change is O(log N), which keeps swarms of 10^4 robots affordable.
 """
 
-from .jit import step
+from .jit import leaf
 
 # phase = the state being left when the timer expires (docs/model.md, order within a tick)
 NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
 
 
-@step
+@leaf
 def make_key(tick, phase, robot, n):
     return (tick * 4 + phase) * n + robot
 
 
-@step
+@leaf
 def key_tick(key, n):
     return key // (4 * n)
 
 
-@step
+@leaf
 def key_phase(key, n):
     return (key // n) % 4
 
 
-@step
+@leaf
 def key_robot(key, n):
     return key % n
 
 
-@step
+@leaf
 def replace_top(h, key):
     """Replace the smallest key by ``key`` and restore the heap (sift down)."""
     n = h.shape[0]
@@ -51,7 +51,7 @@ def replace_top(h, key):
     h[i] = key
 
 
-@step
+@leaf
 def build(h):
     """Turn an arbitrary array of keys into a heap (Floyd's method)."""
     n = h.shape[0]

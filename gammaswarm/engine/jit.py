@@ -8,7 +8,11 @@ model's own arithmetic. A kernel compiled this way must not allocate arrays.
 
 from numba import njit
 
-#: decorator for sub-steps (inlined into the run loop)
+#: decorator for sub-steps that take the state buffers (inlined into the run loop, so the
+#: buffers are not passed through calls)
 step = njit(cache=True, inline="always", _nrt=False)
-#: decorator for the per-repetition run loop
-loop = njit(cache=True, _nrt=False)
+#: decorator for small leaf functions of scalars and single arrays (rng, heap, quantiles);
+#: LLVM inlines them where it pays, and Numba types them once instead of per call site
+leaf = njit(cache=True, _nrt=False)
+#: decorator for the per-repetition run loop; nogil lets threads run repetitions in parallel
+loop = njit(cache=True, nogil=True, _nrt=False)

@@ -8,8 +8,6 @@ random stream and its own slice of every buffer.
 """
 
 import numpy as np
-from numba import njit, prange
-
 from .jit import loop, step
 
 from . import baseline, dmmd, events
@@ -103,8 +101,10 @@ def run_rep(r, kp, tab, st, out):
     out.reason[r] = reason
 
 
-@njit(cache=True, parallel=True)
+@loop
 def run_reps(kp, tab, st, out, todo):
-    """Run the repetitions listed in ``todo`` (indices into the batch), in parallel."""
-    for j in prange(todo.shape[0]):
+    """Run the repetitions listed in ``todo`` (indices into the batch), one after another.
+    It releases the GIL: ``gammaswarm.engine.run_batch`` runs blocks of repetitions in
+    threads."""
+    for j in range(todo.shape[0]):
         run_rep(todo[j], kp, tab, st, out)

@@ -14,9 +14,7 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
-
-from .jit import step
+from .jit import leaf
 
 TABLE_SIZE = 4096
 _EPS = 1e-15
@@ -35,13 +33,13 @@ def tables(level: float) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@leaf
 def _log_prefactor(a, x):
     # log(x^a e^-x / Gamma(a))
     return a * math.log(x) - x - math.lgamma(a)
 
 
-@njit(cache=True)
+@leaf
 def gammainc_pq(a, x):
     """Regularized lower and upper incomplete gamma (P, Q) for a > 0, x >= 0."""
     if x <= 0.0:
@@ -84,7 +82,7 @@ def gammainc_pq(a, x):
     return 1.0 - q, q
 
 
-@njit(cache=True)
+@leaf
 def gammaincinv(a, p):
     """x with P(a, x) = p, for a > 0 and 0 < p < 1 (Halley's method)."""
     # initial guess: Wilson-Hilferty for a >= 1, small-x expansion otherwise
@@ -126,7 +124,7 @@ def gammaincinv(a, p):
     return x
 
 
-@step
+@leaf
 def inv_quantiles(a, tab, p_hi, p_lo):
     """(gammaincinv(a, p_hi), gammaincinv(a, p_lo)): from the table when a is a small integer."""
     if a < TABLE_SIZE and a == math.floor(a) and a >= 1.0:
@@ -135,7 +133,7 @@ def inv_quantiles(a, tab, p_hi, p_lo):
     return gammaincinv(a, p_hi), gammaincinv(a, p_lo)
 
 
-@step
+@leaf
 def credible_interval(a, b, tab, p_hi, p_lo):
     """Equal-tailed interval (lo, hi) of InvGamma(shape a, scale b)."""
     g_hi, g_lo = inv_quantiles(a, tab, p_hi, p_lo)

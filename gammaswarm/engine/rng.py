@@ -8,18 +8,18 @@ one stream per thread, which would make a repetition's result depend on scheduli
 import math
 
 import numpy as np
-from .jit import step
+from .jit import leaf
 
 _U = np.uint64
 _TWO53_INV = 1.0 / 9007199254740992.0
 
 
-@step
+@leaf
 def _rotl(x, k):
     return (x << _U(k)) | (x >> _U(64 - k))
 
 
-@step
+@leaf
 def next_u64(s):
     s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
     result = _rotl(s1 * _U(5), 7) * _U(9)
@@ -34,25 +34,25 @@ def next_u64(s):
     return result
 
 
-@step
+@leaf
 def uniform(s):
     """Uniform double on [0, 1) with 53 random bits."""
     return float(next_u64(s) >> _U(11)) * _TWO53_INV
 
 
-@step
+@leaf
 def exponential(s, mean):
     """Exponential variate with the given mean."""
     return -math.log1p(-uniform(s)) * mean
 
 
-@step
+@leaf
 def randint(s, n):
     """Uniform integer on [0, n)."""
     j = int(uniform(s) * n)
     return j if j < n else n - 1
 
 
-@step
+@leaf
 def bernoulli(s, p):
     return uniform(s) < p

@@ -149,6 +149,14 @@ def _typed(series: pd.Series, kind, nullable: bool) -> pd.Series:
 
 # --- the directory -----------------------------------------------------------------
 
+def write_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame]) -> None:
+    """Write one task's tables, runs last: its existence marks the task done."""
+    for name, df in tables.items():
+        if name != "runs":
+            write_table_atomic(df, out / name / f"{task.name}.parquet")
+    write_table_atomic(tables["runs"], out / "runs" / f"{task.name}.parquet")
+
+
 def _atomic_text(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
     try:
@@ -328,11 +336,10 @@ class SweepDir:
         _atomic_text(self.out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
         self._last_manifest = time.monotonic()
 
-    def write_task(self, task: Task, tables: dict[str, pd.DataFrame]) -> None:
-        """Write one task's tables, runs last (its existence marks the task done)."""
-        for name in self.tables[1:]:
-            write_table_atomic(tables[name], self.out / name / f"{task.name}.parquet")
-        write_table_atomic(tables["runs"], self.out / "runs" / f"{task.name}.parquet")
+    def task_done(self, task: Task, tables: dict[str, pd.DataFrame] | None = None) -> None:
+        """Count a finished task, writing its ``tables`` first unless the worker did."""
+        if tables is not None:
+            write_task_files(self.out, task, tables)
         self.tasks_done += 1
         self.runs_done += task.reps
         if time.monotonic() - self._last_manifest > 5.0:

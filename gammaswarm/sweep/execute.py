@@ -1,11 +1,15 @@
 """Running a sweep: tasks, where they run, and the loop that writes their results.
 
 A task is one design point and a block of repetitions. It runs anywhere (this process,
-a local worker process, a Dask worker), calls :func:`gammaswarm.simulate` with the
-sweep seed and the point index, so its rows do not depend on where or when it ran, and
-hands back its tables already in the sweep's schema. Only this process writes files,
-task by task as results arrive, with a bounded number of tasks in flight: memory stays
-flat whatever the size of the sweep, and a Dask cluster needs no shared filesystem.
+a local worker process, a Dask worker) and calls :func:`gammaswarm.simulate` with the
+sweep seed and the point index, so its rows do not depend on where or when it ran. Its
+tables, in the sweep's schema, are written as soon as it finishes: by the worker itself
+on this machine, by this process for Dask tasks (a cluster needs no shared filesystem).
+A bounded number of tasks is in flight, so memory stays flat whatever the sweep's size.
+
+Local workers write their own files and send back only a few bytes: a pipe write that
+small is atomic, so a worker killed at any moment never leaves half a message in the
+pool's result pipe (on which ``ProcessPoolExecutor`` would wait forever).
 """
 
 from __future__ import annotations
@@ -16,10 +20,11 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
-from .dataset import SweepDir, Task, conform_table, design_columns, plan_tasks
+from .dataset import SweepDir, Task, conform_table, design_columns, plan_tasks, write_task_files
 from .spec import SweepSpec
 
 __all__ = ["TaskInput", "TaskOutput", "run_task", "run_sweep", "Reporter", "SweepAborted",
@@ -41,17 +46,18 @@ class TaskInput:
     record: tuple
     max_areas: int
     extra: dict          # constant columns for the non-runs tables
+    out: str | None      # the worker writes the task's files there; None: send them back
 
 
 @dataclass
 class TaskOutput:
     task: Task
-    tables: dict          # table name -> DataFrame in the sweep's schema
+    tables: dict | None   # table name -> DataFrame in the sweep's schema; None: written
     wall_s: float
 
 
 def run_task(inp: TaskInput) -> TaskOutput:
-    """Run one task and return its tables (no I/O)."""
+    """Run one task; write its files to ``inp.out`` or return its tables."""
     from ..api import simulate
 
     t0 = time.perf_counter()
@@ -61,6 +67,9 @@ def run_task(inp: TaskInput) -> TaskOutput:
     tables = {"runs": conform_table(res.runs, inp.max_areas)}
     for name in inp.record:
         tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
+    if inp.out is not None:
+        write_task_files(Path(inp.out), t, tables)
+        tables = None
     return TaskOutput(t, tables, time.perf_counter() - t0)
 
 
@@ -98,6 +107,7 @@ class SerialBackend:
     """In this process, one task after the other (``--workers 1``)."""
 
     description = "this process"
+    local_files = True
 
     def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
         for item in items:
@@ -109,6 +119,8 @@ class SerialBackend:
 
 class ProcessBackend:
     """Local worker processes (spawned: no state inherited from this process)."""
+
+    local_files = True
 
     def __init__(self, workers: int):
         import multiprocessing
@@ -158,6 +170,8 @@ class DaskBackend:
     """A ``dask.distributed`` cluster: ``address`` of a running scheduler, or ``"local"``
     for a :class:`LocalCluster` of ``workers`` single-threaded processes. Dask reruns
     tasks of lost workers by itself; ``retries`` also covers tasks that raised."""
+
+    local_files = False
 
     def __init__(self, address: str | None = None, workers: int = 1, client=None):
         import logging
@@ -254,11 +268,13 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
                        runs_done=sweep_dir.runs_done, notes=sweep_dir.notes)
         if backend is not None:
             max_areas = spec.max_areas
+            target = str(sweep_dir.out) if backend.local_files else None
             inputs = (TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
                                 engine=spec.engine, record=spec.record, max_areas=max_areas,
-                                extra=design_columns(spec, task.point)) for task in tasks)
+                                extra=design_columns(spec, task.point), out=target)
+                      for task in tasks)
             for result in backend.map_unordered(inputs):
-                sweep_dir.write_task(result.task, result.tables)
+                sweep_dir.task_done(result.task, result.tables)
                 reporter.task_done(result.task, result.wall_s)
         complete = True
     finally:
