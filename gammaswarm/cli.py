@@ -94,21 +94,13 @@ def run(
 def main() -> None:
     """Entry point of the ``gammaswarm`` command."""
     _register_subcommands()
-    try:
-        app()
-    except SystemExit as e:
-        # click's own usage errors already exit with 2; keep every exit code as is.
-        raise
-    sys.exit(0)
+    app()
 
 
 def _register_subcommands() -> None:
     """Subcommands defined beside their feature modules register themselves here."""
-    for module in ("gammaswarm.sweep.cli", "gammaswarm.report.cli"):
-        try:
-            mod = __import__(module, fromlist=["register"])
-        except ModuleNotFoundError as e:
-            if e.name and (module.startswith(e.name) or e.name.startswith(module.split(".")[0] + ".")):
-                continue
-            raise
-        mod.register(app)
+    from .report import cli as report_cli
+    from .sweep import cli as sweep_cli
+
+    sweep_cli.register(app)
+    report_cli.register(app)

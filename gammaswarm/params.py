@@ -140,7 +140,11 @@ ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {n: a.defaults for n, a in ALGOR
 # written; "paper" is the reading chosen by the reproduction study (docs/reproduction.md).
 PRESETS: dict[str, dict[str, Any]] = {
     "literal": {},
-    "paper": {},
+    # Chosen by sweeping the [choice] parameters against the paper's claims
+    # (docs/reproduction.md, sweeps/study_*.toml): full posterior instead of the 10-sample
+    # window, adoption of the vote's winner, a 3x larger time scale for t_diss (the nest is
+    # otherwise almost always empty), and t_diss from the opinion's interval.
+    "paper": {"ci_window": 0, "vote_adopt": True, "time_scale": 3000.0, "diss_width": "opinion"},
 }
 
 

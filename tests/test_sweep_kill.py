@@ -57,7 +57,6 @@ def test_sigkill_mid_sweep_then_rerun_equals_uninterrupted(tmp_path):
     finally:
         proc.wait(timeout=30)
     done = len(list((out / "runs").glob("task-*.parquet")))
-    print("DONE", done, n_tasks)
     assert 4 <= done < n_tasks
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
 

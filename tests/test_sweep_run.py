@@ -129,3 +129,43 @@ def test_a_different_spec_is_refused_unless_overwrite(spec, serial, tmp_path):
     run_sweep(other, out, workers=1, overwrite=True)
     assert json.loads((out / "manifest.json").read_text())["spec_hash"] == other.hash
     assert set(sorted_table(out)["seed"]) == {4}
+
+
+def test_one_sweep_at_a_time_per_directory(spec, serial, tmp_path):
+    from gammaswarm.sweep.dataset import SweepDir
+    out = tmp_path / "out"
+    shutil.copytree(serial, out)
+    holder = SweepDir(out, spec)
+    holder.open()
+    try:
+        with pytest.raises(OutputError, match="another sweep is writing"):
+            run_sweep(spec, out, workers=1)
+    finally:
+        holder.close(complete=True)
+
+
+def test_command_line_run_prints_progress_and_summary(tmp_path):
+    from typer.testing import CliRunner
+
+    from gammaswarm.cli import _register_subcommands, app
+    _register_subcommands()
+    spec_file = write(tmp_path, MIXED.replace("reps = 6", "reps = 2"))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["sweep", str(spec_file), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "4 points x 2 reps = 8 runs in 4 tasks (0 already done)" in result.stderr
+    assert "4/4 tasks" in result.stderr and "8/8 runs" in result.stderr
+    assert "4 design points, 8 runs" in result.stdout and "baseline" in result.stdout
+    again = CliRunner().invoke(app, ["sweep", str(spec_file), "--out", str(out), "--quiet"])
+    assert again.exit_code == 0 and "all done already" in again.stderr
+
+
+def test_an_empty_table_gets_the_same_schema(serial):
+    import pyarrow as pa
+    from gammaswarm.sweep.dataset import conform_table
+    df = pd.read_parquet(next((serial / "samples").iterdir()))
+    extra = {"seed": 3, "algorithm": "dmmd"}
+    full = conform_table(df, 3, extra)
+    empty = conform_table(df.iloc[:0], 3, extra)
+    assert pa.Schema.from_pandas(empty, preserve_index=False) == \
+        pa.Schema.from_pandas(full, preserve_index=False)

@@ -48,7 +48,10 @@ def sweep(
         _print_design(spec, len(plan_tasks(spec)))
         return
     reporter = LogReporter() if quiet else RichReporter()
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # batch schedulers stop jobs so
+    try:  # batch schedulers stop jobs with SIGTERM: stop as on Ctrl-C
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread
+        previous = None
     try:
         sweep_dir = run_sweep(spec, out, workers=workers, scheduler=scheduler, overwrite=overwrite,
                               reporter=reporter)
@@ -61,7 +64,8 @@ def sweep(
                    f"to complete the sweep", err=True)
         raise typer.Exit(1)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     _print_summary(spec, summarize(out, spec), sweep_dir.out)
 
 
@@ -72,8 +76,11 @@ def _raise_interrupt(signum, frame):
 # --- progress ------------------------------------------------------------------------
 
 def _header(spec, out, backend, tasks_total, tasks_done) -> str:
-    return (f"sweep {spec.source}: {len(spec.points)} points x {spec.reps} reps = {spec.n_runs} runs "
-            f"in {tasks_total} tasks ({tasks_done} already done) on {backend} -> {out}")
+    head = (f"sweep {spec.source}: {len(spec.points)} points x {spec.reps} reps = {spec.n_runs} runs "
+            f"in {tasks_total} tasks")
+    if tasks_done == tasks_total:
+        return f"{head}, all done already in {out}"
+    return f"{head} ({tasks_done} already done) on {backend} -> {out}"
 
 
 class RichReporter:
@@ -149,50 +156,73 @@ class LogReporter:
 # --- tables -----------------------------------------------------------------------------
 
 def _print_design(spec, n_tasks: int) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{spec.source}: {len(spec.points)} design points x {spec.reps} reps "
-                        f"= {spec.n_runs} runs in {n_tasks} tasks of <= {spec.block} reps")
-    table.add_column("point", justify="right")
-    table.add_column("design")
-    for p in spec.points[:MAX_SUMMARY_ROWS]:
-        table.add_row(str(p.index), p.label)
-    console = Console()
-    console.print(table)
+    def make_table(split: bool) -> Table:
+        table = Table(title=f"{spec.source}: {len(spec.points)} design points x {spec.reps} reps "
+                            f"= {spec.n_runs} runs in {n_tasks} tasks of <= {spec.block} reps")
+        table.add_column("point", justify="right")
+        table.add_column("design", overflow="fold")
+        for p in spec.points[:MAX_SUMMARY_ROWS]:
+            table.add_row(str(p.index), p.label)
+        return table
+
+    console = _print_table(make_table)
     if len(spec.points) > MAX_SUMMARY_ROWS:
         console.print(f"... and {len(spec.points) - MAX_SUMMARY_ROWS} more points")
 
 
-def _print_summary(spec, summary, out: Path) -> None:
+def _print_table(make_table) -> "Console":
+    """Print ``make_table(split)``: one column per design parameter when it fits (a log or
+    a pipe is widened to fit), else one folded ``design`` column."""
     from rich.console import Console
+
+    console = Console()
+    width = Console(width=1000).measure(make_table(True)).maximum
+    if not console.is_terminal:
+        console.width = max(console.width, width)
+    console.print(make_table(width <= console.width))
+    return console
+
+
+def _print_summary(spec, summary, out: Path) -> None:
+    from rich import box
     from rich.table import Table
 
-    from .spec import format_value
+    from .spec import design_label, format_value
 
-    table = Table(title=f"{len(summary)} design points, {int(summary['runs'].sum())} runs in {out}")
-    columns = ["point", *spec.design_keys, "runs", "accuracy_mean", "end_tick_median", "timeouts",
-               "events_median"]
-    headers = {"accuracy_mean": "accuracy\nmean", "end_tick_median": "end tick\nmedian",
-               "events_median": "events\nmedian"}
-    for col in columns:
-        numeric = col not in spec.design_keys
-        table.add_column(headers.get(col, col), justify="right" if numeric else "left")
-    for _, row in summary.head(MAX_SUMMARY_ROWS).iterrows():
-        cells = []
-        for col in columns:
-            v = row[col]
-            if col == "accuracy_mean":
-                cells.append(f"{v:.3f}")
-            elif col in ("end_tick_median", "events_median"):
-                cells.append(f"{v:.4g}")
-            elif col in ("point", "runs", "timeouts"):
-                cells.append(str(int(v)))
-            else:
-                cells.append(format_value(v))
-        table.add_row(*cells)
-    console = Console()
-    console.print(table)
+    shown = summary.head(MAX_SUMMARY_ROWS)
+
+    def make_table(split: bool) -> Table:
+        table = Table(title=f"{len(summary)} design points, {int(summary['runs'].sum())} runs in {out}",
+                      caption="accuracy: mean; end: median end tick; t/o: runs that hit max_ticks; "
+                              "events: median events observed",
+                      box=box.SIMPLE_HEAD, pad_edge=False)
+        table.add_column("point", justify="right")
+        for key in spec.design_keys if split else ["design"] if spec.design_keys else []:
+            table.add_column(key, overflow="fold")
+        for header in ("runs", "accuracy", "end", "t/o", "events"):
+            table.add_column(header, justify="right")
+        for _, row in shown.iterrows():
+            values = {k: row[k] for k in spec.design_keys}
+            design = ([format_value(v) for v in values.values()] if split
+                      else [design_label(values)] if values else [])
+            table.add_row(str(int(row["point"])), *design, str(int(row["runs"])),
+                          f"{row['accuracy_mean']:.3f}", _compact(row["end_tick_median"]),
+                          str(int(row["timeouts"])), _compact(row["events_median"]))
+        return table
+
+    console = _print_table(make_table)
     if len(summary) > MAX_SUMMARY_ROWS:
         console.print(f"... {len(summary) - MAX_SUMMARY_ROWS} more points: read {out}/runs "
                       f"(docs/sweeps.md shows how)")
+
+
+def _compact(v: float) -> str:
+    """1234 -> 1234, 19640 -> 19.6k, 1.5e6 -> 1.50M."""
+    if v != v:
+        return "-"
+    for scale, suffix in ((1e9, "G"), (1e6, "M"), (1e4, "k")):
+        if abs(v) >= scale:
+            return f"{v / (scale if suffix != 'k' else 1e3):.3g}{suffix}"
+    return f"{v:.0f}" if float(v).is_integer() else f"{v:.1f}"

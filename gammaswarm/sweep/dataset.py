@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..result import OutputError, check_writable, param_columns, write_table_atomic
+from ..result import TABLES, OutputError, check_writable, param_columns, write_table_atomic
 from .spec import FORMAT, SweepSpec
 
 __all__ = ["Task", "SweepDir", "plan_tasks", "conform_table", "design_columns", "summarize"]
@@ -216,8 +216,7 @@ class SweepDir:
             return {}
 
     def _ours(self) -> list[Path]:
-        names = (MANIFEST, SPEC_FILE) + tuple(t for t in ("runs", "timeseries", "samples", "robots"))
-        return [self.out / n for n in names if (self.out / n).exists()]
+        return [self.out / n for n in (MANIFEST, SPEC_FILE, *TABLES) if (self.out / n).exists()]
 
     def _check_identity(self, overwrite: bool) -> bool:
         """True when the directory holds (part of) this very sweep; raise when it holds
@@ -245,6 +244,8 @@ class SweepDir:
                           f"use --overwrite to replace it, or another --out")
 
     def open(self, overwrite: bool = False) -> dict[int, set[int]]:
+        """Take the directory (creating it) and return the repetitions done per point;
+        raise OutputError when it holds something else and ``overwrite`` is not set."""
         check_writable(self.out)
         self._check_identity(overwrite)
         try:
@@ -256,9 +257,7 @@ class SweepDir:
         if not resume:
             for path in self._ours():
                 shutil.rmtree(path) if path.is_dir() else path.unlink()
-        done = self._clean_and_scan()
-        self._write_spec_files()
-        return done
+        return self._clean_and_scan()
 
     def _lock(self) -> None:
         try:
@@ -292,13 +291,12 @@ class SweepDir:
                 continue
             have |= reps_of
             finished.add(path.name)
-        for table in ("runs", "timeseries", "samples", "robots"):
-            folder = self.out / table
+        for folder in (self.out, *(self.out / t for t in TABLES)):
             if not folder.is_dir():
                 continue
             for path in folder.iterdir():
                 leftover = path.name.startswith(".tmp-")
-                orphan = (table != "runs" and Task.from_file(path.name) is not None
+                orphan = (folder.name in TABLES[1:] and Task.from_file(path.name) is not None
                           and path.name not in finished)
                 if leftover or orphan:
                     path.unlink()
@@ -306,9 +304,12 @@ class SweepDir:
         self.runs_done = sum(len(v) for v in done.values())
         return done
 
-    def _write_spec_files(self) -> None:
+    def begin(self, tasks_total: int) -> None:
+        """Record the spec before any task runs: the manifest first (it carries the
+        identity a restart checks), then the spec as run."""
+        self.tasks_total = tasks_total
         self._created = self._created or time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        self.write_manifest()  # first: it carries the identity a restart checks
+        self.write_manifest()
         _atomic_text(self.out / SPEC_FILE, self.spec.to_toml())
 
     # progress ------------------------------------------------------------------------
@@ -327,7 +328,7 @@ class SweepDir:
             "block": spec.block,
             "tables": list(self.tables),
             "design_keys": list(spec.design_keys),
-            "tasks_total": self.tasks_total or None,
+            "tasks_total": self.tasks_total,
             "tasks_done": self.tasks_done,
             "runs_total": spec.n_runs,
             "runs_done": self.runs_done,

@@ -15,6 +15,7 @@ pool's result pipe (on which ``ProcessPoolExecutor`` would wait forever).
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -73,15 +74,14 @@ def run_task(inp: TaskInput) -> TaskOutput:
     return TaskOutput(t, tables, time.perf_counter() - t0)
 
 
+ONE_THREAD = {"GAMMASWARM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+
+
 def limit_threads() -> None:
-    """One Numba thread per worker: the parallelism is across tasks. Before Numba is
-    imported the environment variable does it; after, ``set_num_threads`` (per thread)."""
-    import sys
-    numba = sys.modules.get("numba")
-    if numba is None:
-        os.environ["NUMBA_NUM_THREADS"] = "1"
-    else:
-        numba.set_num_threads(1)
+    """One engine thread per worker: the parallelism is across tasks. The engine reads
+    GAMMASWARM_THREADS at every batch (NUMBA_NUM_THREADS, read when Numba is imported,
+    covers any parallel Numba code)."""
+    os.environ.update(ONE_THREAD)
 
 
 def _worker_task(inp: TaskInput) -> TaskOutput:
@@ -184,7 +184,7 @@ class DaskBackend:
         elif address == "local":
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                         dashboard_address=None, silence_logs=logging.ERROR,
-                                        env={"NUMBA_NUM_THREADS": "1"})
+                                        env=dict(ONE_THREAD))
             self.client = Client(self.cluster)
         else:
             try:
@@ -194,7 +194,7 @@ class DaskBackend:
         self.description = f"dask scheduler {self.client.scheduler.address}"
 
     def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
-        from distributed import as_completed
+        from distributed import KilledWorker, as_completed
 
         items = iter(items)
         threads = sum(self.client.nthreads().values()) or 1
@@ -211,7 +211,10 @@ class DaskBackend:
             if queue.count() >= window:
                 break
         for future in queue:
-            result = future.result()
+            try:
+                result = future.result()
+            except KilledWorker as e:
+                raise SweepAborted(f"dask workers died running a task ({e})") from None
             future.release()
             yield result
             nxt = next(items, None)
@@ -225,10 +228,14 @@ class DaskBackend:
             self.cluster.close()
 
 
-def make_backend(workers: int | None, scheduler: str | None, client=None):
+def _check_workers(workers) -> int:
     workers = default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    return workers
+
+
+def make_backend(workers: int, scheduler: str | None, client=None):
     if client is not None or scheduler:
         return DaskBackend(scheduler, workers, client)
     return SerialBackend() if workers == 1 else ProcessBackend(workers)
@@ -253,16 +260,22 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
     """Run (or finish) ``spec`` into ``out``; returns the directory once every task is on
     disk. Rerunning after any interruption completes only the missing tasks."""
     reporter = reporter or Reporter()
+    workers = _check_workers(workers)
     sweep_dir = SweepDir(out, spec)
+    fresh = not sweep_dir.out.exists()
     done = sweep_dir.open(overwrite=overwrite)
     tasks = plan_tasks(spec, done)
-    sweep_dir.tasks_total = sweep_dir.tasks_done + len(tasks)
+    sweep_dir.begin(tasks_total=sweep_dir.tasks_done + len(tasks))
     complete = False
     backend = None
     try:
-        if tasks:
-            n_workers = workers if workers is not None else default_workers()
-            backend = make_backend(min(n_workers, len(tasks)), scheduler, client)
+        try:
+            backend = make_backend(min(workers, len(tasks)), scheduler, client) if tasks else None
+        except BaseException:
+            if fresh:  # e.g. no scheduler at that address: leave nothing behind
+                sweep_dir.close(complete=False)
+                shutil.rmtree(sweep_dir.out, ignore_errors=True)
+            raise
         reporter.start(spec=spec, out=out, backend=backend.description if backend else "nothing to run",
                        tasks_total=sweep_dir.tasks_total, tasks_done=sweep_dir.tasks_done,
                        runs_done=sweep_dir.runs_done, notes=sweep_dir.notes)

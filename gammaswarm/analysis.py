@@ -1,0 +1,520 @@
+"""Reading and summarising a gammaswarm dataset with pandas.
+
+A *dataset* is a directory written by ``gammaswarm run --out DIR`` or ``gammaswarm sweep
+FILE --out DIR``: Parquet datasets ``DIR/runs/`` (always), ``DIR/timeseries/``,
+``DIR/samples/``, ``DIR/robots/`` (when recorded), and for a sweep ``DIR/sweep.toml`` and
+``DIR/manifest.json``. Columns are documented in ``docs/model.md`` ("What is recorded").
+
+These are the functions ``gammaswarm report`` uses; they are meant for notebooks too
+(``docs/analysis.md`` has an example)::
+
+    from gammaswarm import analysis as ga
+    ds = ga.open_dataset("results/paper")
+    keys = ga.design_keys(ds.runs)             # e.g. ['algorithm', 'env', 'termination']
+    ga.summarize(ds.runs)                       # one row per design point
+    ts = ds.load("timeseries")
+    ga.accuracy_over_time(ds.runs, ts, by=["algorithm"])
+
+Nothing here assumes two areas or that area 0 is the correct one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from .params import PARAMETERS, ConfigError
+
+__all__ = [
+    "DatasetError", "Dataset", "open_dataset", "load_dataset", "load_table",
+    "parameter_columns", "varying_columns", "design_keys", "design_points", "summarize",
+    "correct_fraction", "accuracy_over_time", "typical_run", "weibull_fit",
+    "interarrival_fits", "WeibullFit", "rate_label", "rates_of", "setting_label", "algorithm_order",
+    "TABLES",
+]
+
+TABLES = ("runs", "timeseries", "samples", "robots")
+DERIVED = ("n_areas", "correct_area")  # functions of `rates`
+# Parameters listed first are kept when several varying columns say the same thing
+# (algorithm=dmmd_high_prior also changes prior_b; env=easy also sets rates).
+_PRIORITY = ("algorithm", "env", "termination", "preset")
+
+
+class DatasetError(ConfigError):
+    """A directory that is not (or not a readable) gammaswarm dataset. A ConfigError, so
+    the command line reports it as one line with exit code 2."""
+
+
+# --- loading ---------------------------------------------------------------------------
+
+def _parquet_files(folder: Path) -> list[Path]:
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith((".", "_")))
+
+
+def _arrow_dataset(folder: Path):
+    import pyarrow.dataset as pads
+    return pads.dataset([str(p) for p in _parquet_files(folder)], format="parquet")
+
+
+def load_table(path: str | Path, table: str, columns: Sequence[str] | None = None,
+               run_ids: Iterable[str] | None = None, filters=None) -> pd.DataFrame:
+    """Read one table (``runs``, ``timeseries``, ``samples`` or ``robots``) of the dataset
+    at ``path`` into a DataFrame.
+
+    ``columns``: the columns to read (default all; names not in the table are skipped,
+    so ``n_2`` may be asked of a two-area dataset). ``run_ids``: read only these runs
+    (pushed down to Parquet, so a few runs of a large ``samples`` table are cheap).
+    ``filters``: any further ``pyarrow.dataset`` expression, e.g.
+    ``pyarrow.dataset.field("algorithm") == "dmmd"`` (timeseries, samples and robots rows
+    carry the parameters a sweep varies). Temporary files of a running sweep are skipped.
+    """
+    import pyarrow.dataset as pads
+
+    if table not in TABLES:
+        raise DatasetError(f"table must be one of {', '.join(TABLES)}, got {table!r}")
+    folder = Path(path) / table
+    if not _parquet_files(folder):
+        raise DatasetError(f"{path} has no {table} table ({folder}/*.parquet)")
+    try:
+        dset = _arrow_dataset(folder)
+        names = dset.schema.names
+        cols = None if columns is None else [c for c in dict.fromkeys(columns) if c in names]
+        expr = filters
+        if run_ids is not None:
+            ids = pads.field("run_id").isin(list(run_ids))
+            expr = ids if expr is None else expr & ids
+        tbl = dset.to_table(columns=cols, filter=expr)
+    except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
+        raise DatasetError(f"cannot read {folder}: {str(e).splitlines()[0]}") from None
+    return tbl.to_pandas()
+
+
+@dataclass
+class Dataset:
+    """A dataset directory: its ``runs`` table (loaded), which other tables exist, and
+    the sweep's manifest and spec text when it is a sweep.
+
+    ``load(table, ...)`` reads another table (see :func:`load_table`).
+    """
+
+    path: Path
+    runs: pd.DataFrame
+    tables: tuple[str, ...]
+    manifest: dict | None = None
+    spec_text: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def kind(self) -> str:
+        """``"sweep"`` (has a manifest) or ``"run"`` (written by ``gammaswarm run``)."""
+        return "sweep" if self.manifest is not None else "run"
+
+    @property
+    def description(self) -> str | None:
+        """The sweep file's ``description``, if any."""
+        if not self.spec_text:
+            return None
+        import tomllib
+        try:
+            return tomllib.loads(self.spec_text).get("description")
+        except tomllib.TOMLDecodeError:
+            return None
+
+    @property
+    def complete(self) -> bool | None:
+        """Whether a sweep finished (None for a ``run`` dataset)."""
+        return None if self.manifest is None else bool(self.manifest.get("complete"))
+
+    @property
+    def design_keys(self) -> list[str]:
+        """The parameters the design points differ in (:func:`design_keys`, using the
+        sweep manifest's ``design_keys`` when there is one)."""
+        declared = (self.manifest or {}).get("design_keys")
+        return design_keys(self.runs, declared if isinstance(declared, list) else None)
+
+    def has(self, table: str) -> bool:
+        return table in self.tables
+
+    def load(self, table: str, columns: Sequence[str] | None = None,
+             run_ids: Iterable[str] | None = None, filters=None) -> pd.DataFrame:
+        if table == "runs" and columns is None and run_ids is None and filters is None:
+            return self.runs
+        return load_table(self.path, table, columns=columns, run_ids=run_ids, filters=filters)
+
+
+def open_dataset(path: str | Path) -> Dataset:
+    """Open the dataset directory ``path``: read its runs table (sorted by ``point``,
+    ``rep``), list the other tables, read ``manifest.json``/``sweep.toml`` if present.
+    Raises :class:`DatasetError` when ``path`` is missing or holds no runs table."""
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path} does not exist")
+    if not path.is_dir():
+        raise DatasetError(f"{path} is not a directory")
+    if not _parquet_files(path / "runs"):
+        raise DatasetError(f"{path} is not a gammaswarm dataset: no runs/*.parquet "
+                           f"(write one with `gammaswarm run --out` or `gammaswarm sweep`)")
+    runs = load_table(path, "runs")
+    if runs.empty:
+        raise DatasetError(f"{path}/runs holds no runs")
+    missing = [c for c in ("run_id", "point", "rep", "end_tick", "reason", "accuracy",
+                           "algorithm", "env", "rates", "termination") if c not in runs.columns]
+    if missing:
+        raise DatasetError(f"{path}/runs is not a gammaswarm runs table (no {', '.join(missing)})")
+    runs = runs.sort_values(["point", "rep"], kind="stable").reset_index(drop=True)
+    tables = tuple(t for t in TABLES if _parquet_files(path / t))
+    manifest = spec_text = None
+    notes: list[str] = []
+    if (path / "manifest.json").is_file():
+        try:
+            manifest = json.loads((path / "manifest.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            manifest = {}
+            notes.append("manifest.json is unreadable")
+    if (path / "sweep.toml").is_file():
+        try:
+            spec_text = (path / "sweep.toml").read_text(encoding="utf-8")
+        except OSError:
+            pass
+    if manifest:
+        total, done = manifest.get("runs_total"), len(runs)
+        if not manifest.get("complete") or (total and done < total):
+            notes.append(f"the sweep is not complete: {done} of {total} runs are on disk")
+    return Dataset(path=path, runs=runs, tables=tables, manifest=manifest, spec_text=spec_text,
+                   notes=notes)
+
+
+def load_dataset(path: str | Path, tables: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
+    """Every table of the dataset at ``path`` (or those named in ``tables``) as a dict
+    ``{"runs": DataFrame, "timeseries": DataFrame, ...}``. Tables that were not recorded
+    are absent. For large ``samples`` tables prefer :func:`load_table` with ``run_ids``."""
+    ds = open_dataset(path)
+    wanted = ds.tables if tables is None else [t for t in tables if t in ds.tables]
+    return {t: ds.load(t) for t in wanted}
+
+
+# --- design ----------------------------------------------------------------------------
+
+def parameter_columns(runs: pd.DataFrame) -> list[str]:
+    """The columns of ``runs`` that are run parameters (every name of ``docs/model.md``,
+    the per-area ``rate_<k>``, and the derived ``n_areas``, ``correct_area``)."""
+    names = [c for c in PARAMETERS if c in runs.columns]
+    rates = sorted((c for c in runs.columns if c.startswith("rate_") and c[5:].isdigit()),
+                   key=lambda c: int(c[5:]))
+    return names + rates + [c for c in DERIVED if c in runs.columns]
+
+
+def varying_columns(runs: pd.DataFrame) -> list[str]:
+    """Parameter columns that take more than one value across the runs (nulls count as
+    a value: a point with fewer areas has a null ``rate_2``)."""
+    return [c for c in parameter_columns(runs) if runs[c].nunique(dropna=False) > 1]
+
+
+def _n_groups(runs: pd.DataFrame, keys: list[str]) -> int:
+    return len(runs[keys].drop_duplicates()) if keys else 1
+
+
+def design_keys(runs: pd.DataFrame, declared: Sequence[str] | None = None) -> list[str]:
+    """The parameters that tell the design points apart.
+
+    ``declared``: the parameters the design says it varies (a sweep's manifest
+    ``design_keys``, which :attr:`Dataset.design_keys` passes); those that vary in
+    ``runs`` are used, in their order, when they tell apart every combination of the
+    varying columns. Otherwise (``gammaswarm run`` output, several datasets put
+    together) the smallest set of varying parameters that does: a column that is a function of the others is dropped, preferring to keep
+    ``algorithm``, ``env``, ``termination``, ``preset``, then the other parameters in
+    the order of ``docs/model.md``, then ``rates``, then ``rate_<k>`` and the derived
+    columns: ``prior_b`` goes when it only changes with ``algorithm``
+    (``dmmd_high_prior``), ``rates`` when it only changes with ``env``. Empty when every
+    run has the same parameters.
+    """
+    varying = varying_columns(runs)
+    n_all = _n_groups(runs, varying)
+    if declared:
+        keys = [k for k in declared if k in varying]
+        if _n_groups(runs, keys) == n_all:
+            return keys
+    params = [c for c in PARAMETERS if c != "rates"]
+
+    def rank(c: str) -> tuple:
+        if c in _PRIORITY:
+            return (0, _PRIORITY.index(c))
+        if c in params:
+            return (1, params.index(c))
+        if c == "rates":
+            return (2, 0)
+        return (3, c)
+
+    keys = sorted(varying, key=rank)
+    n = n_all
+    for k in reversed(list(keys)):
+        rest = [c for c in keys if c != k]
+        if _n_groups(runs, rest) == n:
+            keys = rest
+    return keys
+
+
+def algorithm_order(values: Iterable[str]) -> list[str]:
+    """Algorithms in order of first appearance (the design order of a sweep)."""
+    return list(dict.fromkeys(values))
+
+
+def design_points(runs: pd.DataFrame, keys: Sequence[str] | None = None) -> pd.DataFrame:
+    """One row per design point: the ``keys`` (default :func:`design_keys`) in order of
+    first appearance, with ``runs`` (count) and ``point`` (the sweep's point index, when
+    the keys identify one point)."""
+    keys = list(design_keys(runs) if keys is None else keys)
+    if not keys:
+        return pd.DataFrame({"point": [int(runs["point"].iloc[0])] if runs["point"].nunique() == 1
+                             else [pd.NA], "runs": [len(runs)]})
+    g = runs.groupby(keys, sort=False, dropna=False)
+    out = g.size().rename("runs").reset_index()
+    points = g["point"].agg(lambda s: int(s.iloc[0]) if s.nunique() == 1 else pd.NA).reset_index(drop=True)
+    out.insert(0, "point", points.astype("Int64"))
+    return out
+
+
+# --- summaries -------------------------------------------------------------------------
+
+SUMMARY_COLUMNS = ("runs", "accuracy_mean", "fully_correct", "end_tick_q25", "end_tick_median",
+                   "end_tick_q75", "end_tick_mean", "timeouts", "events_q25", "events_median",
+                   "events_q75", "all_decided_runs", "all_decided_median")
+
+
+def _summary_of(group: pd.DataFrame) -> dict:
+    acc = group["accuracy"].astype(float)
+    end = group["end_tick"].astype(float)
+    ev = group["events_observed"].astype(float)
+    decided = group["all_decided_tick"].astype("Float64").dropna().astype(float) \
+        if "all_decided_tick" in group else pd.Series(dtype=float)
+    defined = acc.dropna()
+    return {
+        "runs": len(group),
+        "accuracy_mean": float(defined.mean()) if len(defined) else math.nan,
+        "fully_correct": float((defined == 1.0).mean()) if len(defined) else math.nan,
+        "end_tick_q25": float(end.quantile(0.25)),
+        "end_tick_median": float(end.median()),
+        "end_tick_q75": float(end.quantile(0.75)),
+        "end_tick_mean": float(end.mean()),
+        "timeouts": int((group["reason"] == "timeout").sum()),
+        "events_q25": float(ev.quantile(0.25)),
+        "events_median": float(ev.median()),
+        "events_q75": float(ev.quantile(0.75)),
+        "all_decided_runs": int(len(decided)),
+        "all_decided_median": float(decided.median()) if len(decided) else math.nan,
+    }
+
+
+def summarize(runs: pd.DataFrame, by: Sequence[str] | None = None) -> pd.DataFrame:
+    """One row per design point (the groups of ``by``, default :func:`design_keys`), in
+    order of first appearance, with:
+
+    - ``point``: the sweep's point index when the group is one point, else null;
+    - ``runs``; ``accuracy_mean`` (mean over runs of the fraction of robots holding the
+      correct area at the end; runs without a correct area are left out);
+    - ``fully_correct``: share of runs whose accuracy is 1;
+    - ``end_tick_q25``, ``end_tick_median``, ``end_tick_q75``, ``end_tick_mean`` (ticks);
+    - ``timeouts``: runs stopped at ``max_ticks``;
+    - ``events_q25``, ``events_median``, ``events_q75``: events observed per run (summed
+      over robots);
+    - ``all_decided_runs``: runs in which every robot was decided at some tick, and
+      ``all_decided_median``, the median of that first tick over those runs.
+
+    Quantiles are pandas' default (linear interpolation).
+    """
+    keys = list(design_keys(runs) if by is None else by)
+    if not keys:
+        row = {"point": int(runs["point"].iloc[0]) if runs["point"].nunique() == 1 else pd.NA}
+        row.update(_summary_of(runs))
+        out = pd.DataFrame([row])
+    else:
+        rows = []
+        for values, group in runs.groupby(keys, sort=False, dropna=False):
+            values = values if isinstance(values, tuple) else (values,)
+            row = dict(zip(keys, values))
+            row["point"] = int(group["point"].iloc[0]) if group["point"].nunique() == 1 else pd.NA
+            row.update(_summary_of(group))
+            rows.append(row)
+        out = pd.DataFrame(rows)[["point", *keys, *SUMMARY_COLUMNS]]
+    out["point"] = out["point"].astype("Int64")
+    return out
+
+
+# --- accuracy over time ------------------------------------------------------------------
+
+def correct_fraction(runs: pd.DataFrame, timeseries: pd.DataFrame,
+                     keys: Sequence[str] = ()) -> pd.DataFrame:
+    """Per timeseries row, the fraction of robots holding the correct area,
+    ``frac_correct = n_<correct_area> / n_robots`` (NaN when the run has no correct
+    area), with ``run_id``, ``tick``, ``end_tick``, ``on_grid`` (tick is a multiple of
+    ``record_every``), ``final`` (the row at ``end_tick``, the run's final state) and the
+    ``keys`` columns taken from ``runs``.
+
+    A run's timeseries stops at its ``end_tick``: there are no rows after a run ended.
+    """
+    meta_cols = ["run_id", "correct_area", "n_robots", "end_tick", "record_every"]
+    extra = [k for k in keys if k not in meta_cols]
+    meta = runs[meta_cols + extra]
+    n_cols = sorted((c for c in timeseries.columns if c.startswith("n_") and c[2:].isdigit()),
+                    key=lambda c: int(c[2:]))
+    ts = timeseries[["run_id", "tick", *n_cols]].merge(meta, on="run_id", how="inner")
+    counts = np.column_stack([ts[c].astype("Float64").fillna(0).to_numpy(dtype=float)
+                              for c in n_cols]) if n_cols else np.zeros((len(ts), 0))
+    correct = ts["correct_area"].to_numpy(dtype=np.int64)
+    ok = (correct >= 0) & (correct < counts.shape[1])
+    picked = np.full(len(ts), np.nan)
+    rows = np.nonzero(ok)[0]
+    picked[rows] = counts[rows, correct[rows]]
+    out = ts[["run_id", "tick", *extra]].copy()
+    out["frac_correct"] = picked / ts["n_robots"].to_numpy(dtype=float)
+    out["end_tick"] = ts["end_tick"].to_numpy()
+    out["on_grid"] = (ts["tick"] % ts["record_every"]).to_numpy() == 0
+    out["final"] = (ts["tick"] == ts["end_tick"]).to_numpy()
+    return out.sort_values(["run_id", "tick"], kind="stable").reset_index(drop=True)
+
+
+def accuracy_over_time(runs: pd.DataFrame, timeseries: pd.DataFrame,
+                       by: Sequence[str] = ("algorithm",)) -> pd.DataFrame:
+    """Fraction of robots with the correct opinion over time, across runs, per group
+    of ``by`` (default per algorithm; filter ``runs`` first, e.g. to consensus
+    termination in the easy environment, as the paper's Fig. 3c).
+
+    At each recorded tick ``t`` (the multiples of ``record_every``) the statistics are
+    over the runs still running, those with ``end_tick >= t``: a run is dropped after it
+    ends, as in the paper ("converged runs are excluded after their termination").
+    Columns: the ``by`` keys, ``tick``, ``running`` (runs included), ``total`` (runs in
+    the group), ``mean``, ``q25``, ``median``, ``q75``, ``min``, ``max`` of the fraction.
+    Runs without a correct area are left out.
+    """
+    by = list(by)
+    frac = correct_fraction(runs, timeseries, keys=by)
+    frac = frac[frac["on_grid"] & frac["frac_correct"].notna()]
+    sel = runs[runs["correct_area"] >= 0]
+    totals = (sel.groupby(by, sort=False, dropna=False).size().rename("total").reset_index()
+              if by else pd.DataFrame({"total": [len(sel)]}))
+    keys = [*by, "tick"]
+    g = frac.groupby(keys, sort=True, dropna=False)["frac_correct"]
+    out = pd.DataFrame({
+        "running": g.size(), "mean": g.mean(), "q25": g.quantile(0.25), "median": g.median(),
+        "q75": g.quantile(0.75), "min": g.min(), "max": g.max(),
+    }).reset_index()
+    out = out.merge(totals, on=by, how="left") if by else out.assign(total=len(sel))
+    return out[[*keys, "running", "total", "mean", "q25", "median", "q75", "min", "max"]]
+
+
+# --- samples ---------------------------------------------------------------------------
+
+def typical_run(runs: pd.DataFrame) -> str:
+    """The ``run_id`` of a typical run of ``runs`` (filter them first): the run with the
+    median ``end_tick`` (the lower middle one for an even count; ties by ``rep``)."""
+    if runs.empty:
+        raise DatasetError("no runs to choose a typical run from")
+    order = runs.sort_values(["end_tick", "point", "rep"], kind="stable")
+    return str(order["run_id"].iloc[(len(order) - 1) // 2])
+
+
+@dataclass(frozen=True)
+class WeibullFit:
+    """Maximum-likelihood Weibull fit (location fixed at 0) of the positive samples.
+
+    ``n`` samples in all, ``n_zero`` of them 0 (events in the same tick as the previous
+    event or as the arrival), left out of the fit since a Weibull with shape < 1 has
+    infinite density at 0 and the likelihood of an exact 0 is degenerate. ``shape`` and
+    ``scale`` (ticks) are NaN when fewer than two distinct positive samples exist.
+    """
+
+    n: int
+    n_zero: int
+    shape: float
+    scale: float
+    mean: float  # mean of all samples, zeros included (ticks)
+
+    @property
+    def n_fit(self) -> int:
+        return self.n - self.n_zero
+
+    def pdf(self, x: np.ndarray) -> np.ndarray:
+        from scipy.stats import weibull_min
+        return weibull_min.pdf(x, self.shape, loc=0, scale=self.scale)
+
+
+def weibull_fit(x: Sequence[float] | np.ndarray) -> WeibullFit:
+    """Fit ``scipy.stats.weibull_min`` with ``floc=0`` to the samples ``x > 0`` (see
+    :class:`WeibullFit`). A Weibull of shape 1 is the exponential distribution of true
+    interarrival times; shape < 1 means an excess of short samples."""
+    from scipy.stats import weibull_min
+
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    pos = x[x > 0]
+    shape = scale = math.nan
+    if len(pos) >= 2 and np.ptp(pos) > 0:
+        shape, _, scale = weibull_min.fit(pos, floc=0)
+    return WeibullFit(n=int(len(x)), n_zero=int((x == 0).sum()), shape=float(shape),
+                      scale=float(scale), mean=float(x.mean()) if len(x) else math.nan)
+
+
+def interarrival_fits(samples: pd.DataFrame, runs: pd.DataFrame,
+                      by: Sequence[str] = ("run_id",)) -> pd.DataFrame:
+    """Per group of ``by`` (default per run) and area: sample count, zeros, share
+    measured from arrival, sample mean, the true mean interarrival time ``1/rate_<k>``,
+    their ratio (``bias`` < 1: samples biased short) and the Weibull fit of
+    :func:`weibull_fit`. ``samples`` rows are joined to ``runs`` on ``run_id`` for the
+    rates (and for ``by`` keys that only ``runs`` has)."""
+    by = list(by)
+    rate_cols = [c for c in runs.columns if c.startswith("rate_") and c[5:].isdigit()]
+    need = ["run_id", *rate_cols, *(k for k in by if k not in samples.columns and k != "run_id")]
+    s = samples.merge(runs[list(dict.fromkeys(need))], on="run_id", how="left")
+    rows = []
+    for values, g in s.groupby([*by, "area"], sort=True, dropna=False):
+        values = values if isinstance(values, tuple) else (values,)
+        area = int(values[-1])
+        rate = g[f"rate_{area}"].astype(float).iloc[0] if f"rate_{area}" in g else math.nan
+        fit = weibull_fit(g["x"].to_numpy())
+        true_mean = 1.0 / rate if rate and rate > 0 else math.nan
+        row = dict(zip([*by, "area"], values))
+        row.update({
+            "area": area, "rate": rate, "true_mean": true_mean, "n": fit.n, "n_zero": fit.n_zero,
+            "from_arrival": float(g["from_arrival"].mean()) if "from_arrival" in g else math.nan,
+            "sample_mean": fit.mean, "bias": fit.mean / true_mean if true_mean else math.nan,
+            "weibull_shape": fit.shape, "weibull_scale": fit.scale,
+        })
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# --- labels ----------------------------------------------------------------------------
+
+def rate_label(rate: float) -> str:
+    """``1/20000`` for a rate whose inverse is a whole number, else ``%.3g``."""
+    if rate is None or not np.isfinite(rate) or rate <= 0:
+        return "n/a"
+    inv = 1.0 / rate
+    if abs(inv - round(inv)) < 1e-6 * inv:
+        return f"1/{round(inv)}"
+    return f"{rate:.3g}"
+
+
+def rates_of(row: pd.Series | dict) -> list[float]:
+    """The rates of a runs row (from its ``rates`` JSON column)."""
+    value = row["rates"]
+    if isinstance(value, str):
+        return [float(r) for r in json.loads(value)]
+    return [float(r) for r in value]
+
+
+def setting_label(env: str, rates: Sequence[float] | str) -> str:
+    """``easy (rates 1/20000, 1/10000 per tick)``; a custom environment shows its rates."""
+    if isinstance(rates, str):
+        rates = json.loads(rates)
+    text = ", ".join(rate_label(r) for r in rates)
+    return f"{env} (rates {text} per tick)" if env != "custom" else f"rates {text} per tick"
+
