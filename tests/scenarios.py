@@ -82,4 +82,8 @@ SCENARIOS: dict[str, dict] = {
     "diss_opinion": _s(algorithm="dmmd", **(_EASY | dict(diss_width="opinion", ci_window=0,
                                                           termination="none", max_ticks=20_000))),
     "opinion_termination": _s(algorithm="dmmd", **(_DIFF | dict(termination="opinion"))),
+    # warm-up decisive: at 5:1 rates a robot needs ~3 visits to the safe area per visit to
+    # the other to get 8 samples of each, where without warm-up it would go 50:50 (the
+    # tests/test_agreement.py power check: dropping warm-up moves visits_1 by ~70%)
+    "warmup_rare": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 100, 1 / 20]))),
 }

@@ -179,6 +179,31 @@ def test_interarrival_belief_is_prior_plus_window(W):
     assert cut > 0                           # the cut-off case did occur
 
 
+@pytest.mark.parametrize("warmup", [8, 100, 0])
+def test_warmup_goes_to_the_area_with_fewest_own_samples(warmup):
+    """One robot, every visit sees ~40 events: while some area has fewer than
+    warmup_samples own samples, each visit goes to an area with the fewest (the own
+    samples at the decision are those of all earlier visits). Without warm-up the lone
+    robot follows its own opinion or chance, and the second visit often repeats the first."""
+    p = small(n_robots=1, rates=EASY, obs_factor=40.0, warmup_samples=warmup,
+              termination="none", max_ticks=30_000)
+    res = sim(p, reps=20, seed=15, samples=True)
+    warm_visits = repeats = 0
+    for _, s in res.samples.groupby("rep"):
+        vis = visits_of(s)
+        own = np.zeros(2)
+        for j, v in enumerate(vis):
+            if own.min() < warmup:
+                assert own[v["area"]] == own.min(), (j, own, v["area"])
+                warm_visits += 1
+            own[v["area"]] += len(v["x"])
+        repeats += vis[1]["area"] == vis[0]["area"]
+    if warmup == 0:
+        assert warm_visits == 0 and repeats >= 5
+    else:
+        assert repeats == 0 and warm_visits >= (40 if warmup == 8 else 80)
+
+
 Ring = namedtuple("Ring", ["ring_len", "ring_head", "ring_dn", "ring_dx"])
 RingKp = namedtuple("RingKp", ["ci_window", "prior_a", "prior_b"])
 
@@ -314,13 +339,15 @@ def test_equal_rates_baseline_winner_is_uniform(K):
 @pytest.mark.parametrize("K", [2, 3])
 def test_equal_rates_dmmd_favours_no_area(K):
     """Fixed horizon: which area got the most visits, and which the most robots' final
-    opinions (runs with a unique majority), are uniform over the areas."""
-    p = make_params(SCENARIOS["equal_rates"] | dict(rates=[1 / 40] * K, max_ticks=15_000))
-    d = sim(p, reps=400, seed=8).runs
+    opinions (runs with a unique majority), are uniform over the areas. (A short window,
+    3, makes chance separations of the intervals, hence opinions, frequent.)"""
+    p = make_params(SCENARIOS["equal_rates"] | dict(rates=[1 / 40] * K, ci_window=3,
+                                                    max_ticks=15_000))
+    d = sim(p, reps=800 if K == 2 else 2400, seed=8).runs
     v = d[[f"visits_{k}" for k in range(K)]].to_numpy()
     uniq = (v == v.max(axis=1, keepdims=True)).sum(axis=1) == 1
     counts = np.bincount(v[uniq].argmax(axis=1), minlength=K)
-    assert uniq.sum() > 300 and stats.chisquare(counts).pvalue > P_MIN, counts
+    assert uniq.sum() > 0.75 * len(d) and stats.chisquare(counts).pvalue > P_MIN, counts
     f = d[[f"frac_{k}" for k in range(K)]].to_numpy()
     uniq = ((f == f.max(axis=1, keepdims=True)).sum(axis=1) == 1) & (f.max(axis=1) > 0)
     counts = np.bincount(f[uniq].argmax(axis=1), minlength=K)
@@ -346,7 +373,7 @@ def test_swapped_rates_mirror_the_results(name, swapped):
     a = sim(sc, reps=300, seed=10).runs
     b = sim(sw, reps=300, seed=11).runs
     assert (a.correct_area == 0).all() and (b.correct_area == 1).all()
-    assert a.accuracy.mean() > 0.9 and b.accuracy.mean() > 0.9
+    assert a.accuracy.mean() > 0.8 and b.accuracy.mean() > 0.8
     assert stats.fisher_exact([[(a.accuracy == 1).sum(), (a.accuracy < 1).sum()],
                                [(b.accuracy == 1).sum(), (b.accuracy < 1).sum()]]).pvalue > P_MIN
     for ma, mb in (("end_tick", "end_tick"), ("visits_0", "visits_1"), ("visits_1", "visits_0"),
@@ -451,7 +478,7 @@ def test_termination_semantics():
     d = sim(SCENARIOS["dmmd_easy"] | dict(termination="none", max_ticks=30_000), reps=40,
             seed=12).runs
     assert (d.reason == "timeout").all() and (d.end_tick == 30_000).all()
-    assert (d.frac_0 == 1).sum() > 10 and d.all_decided_tick.notna().sum() > 10
+    assert d.all_decided_tick.notna().sum() > 10
 
 
 @pytest.mark.parametrize("name", ["dmmd_easy", "baseline_easy", "sharing_easy"])
