@@ -13,6 +13,7 @@ import tempfile
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -179,18 +180,19 @@ class Result:
         return out
 
 
-def write_table_atomic(df: pd.DataFrame, path: Path) -> None:
-    """Write ``df`` to ``path`` as Parquet via a temporary file and a rename."""
+def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
+    """Create ``path`` by ``write(tmp)`` on a temporary name beside it, fsync, then rename:
+    a reader never sees a half-written file, and a crash leaves at most a ``.tmp-*`` file
+    (not ``*.parquet``, so glob readers such as duckdb skip it)."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        # not *.parquet: glob readers (duckdb) would pick up a half-written file
         fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".tmp", dir=path.parent)
     except OSError as e:
         raise OutputError(f"cannot write to {path.parent}: {e.strerror or e}") from None
     os.close(fd)
     try:
-        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
+        write(tmp)
         with open(tmp, "rb") as fh:  # on disk before the rename makes it visible
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -198,6 +200,11 @@ def write_table_atomic(df: pd.DataFrame, path: Path) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_table_atomic(df: pd.DataFrame, path: Path) -> None:
+    """Write ``df`` to ``path`` as Parquet, atomically (:func:`atomic_write`)."""
+    atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp))
 
 
 def check_writable(out_dir: str | os.PathLike) -> Path:

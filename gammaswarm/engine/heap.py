@@ -34,10 +34,9 @@ def key_robot(key, n):
 
 
 @leaf
-def replace_top(h, key):
-    """Replace the smallest key by ``key`` and restore the heap (sift down)."""
+def _sift_down(h, i, key):
+    """Place ``key`` at slot i or below, moving smaller children up."""
     n = h.shape[0]
-    i = 0
     while True:
         c = 2 * i + 1
         if c >= n:
@@ -52,20 +51,13 @@ def replace_top(h, key):
 
 
 @leaf
+def replace_top(h, key):
+    """Replace the smallest key by ``key`` and restore the heap."""
+    _sift_down(h, 0, key)
+
+
+@leaf
 def build(h):
     """Turn an arbitrary array of keys into a heap (Floyd's method)."""
-    n = h.shape[0]
-    for start in range(n // 2 - 1, -1, -1):
-        key = h[start]
-        i = start
-        while True:
-            c = 2 * i + 1
-            if c >= n:
-                break
-            if c + 1 < n and h[c + 1] < h[c]:
-                c += 1
-            if h[c] >= key:
-                break
-            h[i] = h[c]
-            i = c
-        h[i] = key
+    for start in range(h.shape[0] // 2 - 1, -1, -1):
+        _sift_down(h, start, h[start])

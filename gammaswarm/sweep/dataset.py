@@ -22,7 +22,6 @@ import json
 import os
 import re
 import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..result import TABLES, OutputError, check_writable, param_columns, write_table_atomic
+from ..result import TABLES, OutputError, atomic_write, check_writable, param_columns, write_table_atomic
 from .spec import FORMAT, SweepSpec
 
 __all__ = ["Task", "SweepDir", "plan_tasks", "conform_table", "design_columns", "summarize"]
@@ -158,17 +157,7 @@ def write_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame]) -> 
 
 
 def _atomic_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def _is_complete_parquet(path: Path) -> bool:
