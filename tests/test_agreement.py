@@ -22,29 +22,50 @@ with a test that is valid for that:
   over runs. Samples within a run are correlated (robots share events, beliefs drive
   t_obs), so a KS on pooled samples would be anti-conservative. Instead: bin x at the
   deciles of both sides' pooled samples, and compare the pooled bin proportions
-  (ratio estimators sum_r c_rj / sum_r n_r) with a Wald chi-square test whose
-  covariance is the cluster-robust (sandwich, runs as clusters) one, df = bins - 1.
-  Runs are independent, so this is valid as the number of runs grows (200+ per side
-  here). Checked empirically: engine-vs-engine (A/A) runs with other seeds give
-  p-values of all these tests consistent with uniform (see "Calibration" below).
+  (ratio estimators sum_r c_rj / sum_r n_r) with a Wald test whose covariance is the
+  cluster-robust (sandwich, runs as clusters) one, q = bins - 1 degrees of freedom,
+  referred to F(q, G - 1) with G the runs of the smaller side (the usual small-sample
+  reference of cluster-robust Wald tests). Runs are independent, so this is valid as
+  the number of runs grows (120-400 per side here);
+  test_pooled_test_holds_its_level_on_clustered_data checks it on synthetic clustered
+  data, where a naive pooled KS rejects a true null far too often.
 
 Significance level. All comparisons of this file form one family: ``N_COMPARISONS``
-tests (counted from the metric lists, ~230), family-wise error rate FAMILY_ALPHA = 0.01
-by Bonferroni, so each test rejects at ``ALPHA = 0.01 / N_COMPARISONS`` (~4e-5). A
-failure therefore means (with 99% confidence for the whole file) a real difference in
-distribution between the engine and the twin; the seeds are fixed, so a pass is
-reproducible. Heavy tails (end_tick of ci_window0, timeouts) are not a problem for KS
-(rank-based); with the chosen R the smallest p-value across the file stays far above
-ALPHA for several seed pairs (see "Calibration").
+tests (counted from the metric lists: 251 for the 23 scenarios), family-wise error rate
+FAMILY_ALPHA = 0.01 by Bonferroni, so each test rejects at
+``ALPHA = 0.01 / N_COMPARISONS`` (4.0e-5). A failure therefore means (with 99%
+confidence for the whole file) a real difference in distribution between the engine and
+the twin; the seeds are fixed, so a pass is reproducible. Heavy tails (end_tick of
+ci_window0, timeouts) do not bias KS, which is rank based; they only cost power.
 
-Runtime: the twin costs 2-100 ms per rep; R_REF is 200 except for the four slowest
-scenarios (120). Measured on the shared 2-core machine: see the report in the commit.
+Repetitions and runtime. The twin costs 2-100 ms per rep; R_REF is 200, and 120 for the
+four slowest scenarios (70-100 ms per rep). The file takes ~2 min on the shared 2-core
+machine (twin ~85%).
 
-Calibration (seeds). With SEED_REF/SEED_FAST as set, and with three other seed pairs,
-the smallest of the ~230 p-values was: <filled in below, see CALIBRATION>.
+Calibration. (1) A/A: the engine against itself (seeds 1000+i vs 2000+i, i < 8, same
+R and metrics): 1920 p-values, 4.2% below 0.05, 0.6% below 0.01, none below 0.001
+(smallest 0.003); KS and the accuracy test are conservative (ties), the pooled test
+near nominal (5.8% / 1.9%), which the F(q, G-1) reference keeps in check.
+(2) The twin against the engine with the seeds used here and two other pairs
+(303/404, 505/606): smallest p of 251 = 0.0047, 0.0047, 0.0058; 3.6%, 5.2%, 5.6% below
+0.05. So the chosen seeds are not on a fluke edge: the margin to ALPHA is ~100x.
+(An earlier exploration's KS p = 0.0003 on end_tick of ci_window0 at R = 100 is of the
+size expected once in ~200 tests; here that test gives p = 0.44, 0.48, 0.18.)
 
-Power check (the issue: "the reference-twin tests would fail if the warm-up rule or
-the sliding window were dropped from the engine"): see POWER_CHECK below.
+Power check (the issue: "the reference-twin tests would fail if the warm-up rule or the
+sliding window were dropped from the engine"), done once on a copy of the package
+(PYTHONPATH to the copy, fresh NUMBA_CACHE_DIR; the shared tree was never edited):
+
+* sliding window dropped (belief.add_to_window never evicts): 14 of 23 scenarios fail,
+  e.g. high_prior_easy end_tick p = 5e-117, dmmd_easy mean_t_diss p = 1e-31,
+  equal_rates mean_t_diss p = 8e-165. Not detected, as expected: the baselines,
+  ci_window0 and diss_opinion (ci_window 0), and the runs whose rings rarely fill:
+  one_robot, exposure (60 visits), sharing_difficult (200 samples), warmup_rare.
+* warm-up dropped (dmmd.leave_nest: warm always False): with the original scenarios
+  only 3 marginal failures (ci_window0 visits_1 p = 2e-6, diss_opinion visits_1 1e-5,
+  high_prior_difficult mean_t_diss 4e-7): at 2:1 rates warm-up changes little. The
+  scenario ``warmup_rare`` (5:1 rates) was added for this; it fails with visits_1
+  p = 4e-45 (mean 7.4 on the twin vs 12.8), events_observed 9e-21, end_tick 2e-8.
 """
 
 from __future__ import annotations

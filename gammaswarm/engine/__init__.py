@@ -13,6 +13,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+import hashlib
+import inspect
+from pathlib import Path
+
 from ..params import Params
 from ..result import RepRecord
 from ..seeding import rep_states
@@ -20,6 +24,49 @@ from .layout import allocate_output, allocate_state, kernel_params, sample_capac
 from .quantile import tables
 
 __all__ = ["run_batch"]
+
+_STAMP = "gammaswarm-engine.hash"
+
+
+def _refresh_numba_cache() -> None:
+    """Drop compiled kernels built from other engine sources.
+
+    Numba's cache checks only the source file of the cached function, not the files of
+    the sub-steps it inlines, so an edit to ``dmmd.py`` would leave ``kernel.run_rep``'s
+    cached machine code stale. A hash of all engine sources, stamped beside the cache,
+    decides instead. Read-only caches are left alone."""
+    from numba.core.caching import CacheImpl
+
+    here = Path(__file__).parent
+    sources = sorted(here.glob("*.py"))
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources)).hexdigest()
+    modules = {f.stem for f in sources}
+    from . import kernel
+
+    py_func = kernel.run_rep.py_func
+    for cls in CacheImpl._locator_classes:
+        try:
+            loc = cls.from_function(py_func, inspect.getfile(py_func))
+            path = Path(loc.get_cache_path()) if loc is not None else None
+        except Exception:  # a locator that does not apply here
+            continue
+        if path is None:
+            continue
+        stamp = path / _STAMP
+        try:
+            if stamp.exists() and stamp.read_text() == digest:
+                continue
+            if path.is_dir():
+                for f in path.iterdir():
+                    if f.suffix in (".nbi", ".nbc") and f.name.split(".")[0] in modules:
+                        f.unlink()
+            path.mkdir(parents=True, exist_ok=True)
+            stamp.write_text(digest)
+        except OSError:
+            continue
+
+
+_refresh_numba_cache()
 
 
 def default_threads() -> int:

@@ -3,9 +3,10 @@
 ``lo = b / gammaincinv(a, (1+level)/2)`` and ``hi = b / gammaincinv(a, (1-level)/2)``.
 The quantile depends on ``a`` only once ``level`` is fixed, and without belief sharing
 ``a`` is an integer (prior + samples). So :func:`tables` precomputes scipy's exact
-``gammaincinv`` for integer ``a`` below ``TABLE_SIZE``; any other ``a`` goes through
+``gammaincinv`` for integer ``a`` below ``TABLE_SIZE``; a fractional ``a`` (belief
+sharing) is interpolated between them when large, and otherwise goes through
 :func:`gammaincinv`, a Halley iteration on the regularized incomplete gamma function
-written here (held to scipy to 1e-12 relative by tests/test_quantile.py). Calling scipy
+written here (both held to scipy by tests/test_engine_analytic.py). Calling scipy
 from a kernel through ``cython_special`` would cost ~600 ns a call and make kernels that
 use a ctypes pointer uncacheable.
 """
@@ -17,6 +18,7 @@ import numpy as np
 from .jit import leaf
 
 TABLE_SIZE = 4096
+INTERP_MIN = 64.0
 _EPS = 1e-15
 
 
@@ -125,11 +127,28 @@ def gammaincinv(a, p):
 
 
 @leaf
+def _cubic(tab, row, a):
+    """Cubic Lagrange interpolation of tab[row] at non-integer a (nodes floor(a)-1 .. +2)."""
+    j = int(math.floor(a))
+    t = a - j
+    y0, y1, y2, y3 = tab[row, j - 1], tab[row, j], tab[row, j + 1], tab[row, j + 2]
+    return (-t * (t - 1.0) * (t - 2.0) / 6.0 * y0 + (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0 * y1
+            - (t + 1.0) * t * (t - 2.0) / 2.0 * y2 + (t + 1.0) * t * (t - 1.0) / 6.0 * y3)
+
+
+@leaf
 def inv_quantiles(a, tab, p_hi, p_lo):
-    """(gammaincinv(a, p_hi), gammaincinv(a, p_lo)): from the table when a is a small integer."""
-    if a < TABLE_SIZE and a == math.floor(a) and a >= 1.0:
+    """(gammaincinv(a, p_hi), gammaincinv(a, p_lo)).
+
+    Integer a below TABLE_SIZE: scipy's values from the table. Non-integer a in
+    [INTERP_MIN, TABLE_SIZE - 2): cubic interpolation between the table's integers
+    (within 1e-9 relative of scipy there: the error falls as a^-3.5; tested). Otherwise
+    Halley's method, whose cost grows with sqrt(a) (belief sharing makes a fractional)."""
+    if a >= 1.0 and a < TABLE_SIZE and a == math.floor(a):
         j = int(a)
         return tab[0, j], tab[1, j]
+    if a >= INTERP_MIN and a < TABLE_SIZE - 2:
+        return _cubic(tab, 0, a), _cubic(tab, 1, a)
     return gammaincinv(a, p_hi), gammaincinv(a, p_lo)
 
 

@@ -307,6 +307,9 @@ def _events_section(rep: Report, w: _Writer, algorithms: list[str]) -> None:
                f"counts three times), per algorithm and environment; {shade}. Boxes: quartiles, "
                f"whiskers 1.5 IQR, circles: outliers; all termination criteria pooled. (The paper "
                f"leaves out DMMD sharing.)")
+    pooled = [k for k in rep.keys if k not in ("algorithm", "termination", "env", "rates")]
+    if pooled:
+        caption += f" Runs of all values of {', '.join(pooled)} are pooled in each box."
     rep.figures.append(Figure(name, "events", "Fig. 2c: events observed", caption))
 
 
@@ -321,8 +324,9 @@ def _accuracy_time_section(rep: Report, w: _Writer, algorithms: list[str]) -> No
         name = w.figure(fig, f"fig3ab_accuracy_{s.slug}.png")
         caption = ("Accuracy (fraction of robots holding the correct area) at termination against "
                    "termination time, one point per run; colour: algorithm, marker: termination "
-                   "criterion (con. = consensus, op. = opinion selection); runs at the dashed line "
-                   "timed out.")
+                   "criterion (con. = consensus, op. = opinion selection); the dashed line is "
+                   "the cap (max_ticks); runs that timed out, if any, are drawn in a grey strip "
+                   "to its right, one column per algorithm and criterion.")
         if pooled:
             caption += f" Runs of all values of {', '.join(pooled)} are drawn together."
         rep.figures.append(Figure(name, "accuracy_time", f"Fig. 3{letters[i] if letters else ''}: "
