@@ -164,6 +164,19 @@ def study_tables() -> None:
         print(md(t))
         print("\nvote_adopt = false, best mean accuracy over the 4 cells:",
               t[~t.vote_adopt]["mean accuracy (4 cells)"].max())
+        print("\nClaim 2, paired: consensus runs in which every robot was decided strictly before "
+              "consensus (where opinion selection would have stopped sooner), per reading with "
+              "vote_adopt = true:\n")
+        ad = runs[runs.vote_adopt]
+        rows = []
+        for k, g in ad.groupby(keys, sort=False):
+            row = dict(zip(keys, k))
+            row["time_scale"] = f"{row['time_scale']:g}"
+            for alg, env in (("dmmd", "easy"), ("dmmd", "difficult"),
+                             ("dmmd_high_prior", "easy"), ("dmmd_high_prior", "difficult")):
+                row[f"{alg} {env}"] = lead(g[(g.algorithm == alg) & (g.env == env)])
+            rows.append(row)
+        print(md(pd.DataFrame(rows)))
         print("\nTop 8 readings by mean accuracy over the 4 cells:\n")
         print(md(t.sort_values("mean accuracy (4 cells)", ascending=False).head(8)))
 

@@ -360,7 +360,7 @@ def test_equal_rates_dmmd_favours_no_area(K):
 # ================================================================ (e) area 0 is not special
 
 def _ks(a, b):
-    return stats.ks_2samp(np.asarray(a), np.asarray(b)).pvalue
+    return stats.ks_2samp(np.asarray(a), np.asarray(b), method="asymp").pvalue
 
 
 @pytest.mark.parametrize("name,swapped", [("dmmd_easy", "swapped"),

@@ -104,6 +104,13 @@ def gammaincinv(a, p):
         x = math.exp((math.log(p) + math.lgamma(a + 1.0)) / a)
         if x > 10.0 * (a + 1.0):
             x = a + 1.0
+    return halley(a, p, x)
+
+
+@leaf
+def halley(a, p, x):
+    """Refine x towards P(a, x) = p by Halley steps. Halley converges cubically, so once
+    a step is below 1e-5 x the error left is far below double precision."""
     lga = math.lgamma(a)
     upper = p > 0.5
     target = 1.0 - p if upper else p
@@ -119,10 +126,10 @@ def gammaincinv(a, p):
         xn = x - step
         if xn <= 0.0:
             xn = 0.5 * x
-        if abs(xn - x) <= 1e-15 * x:
-            x = xn
-            break
+        done = abs(xn - x) <= 1e-5 * x
         x = xn
+        if done:
+            break
     return x
 
 
@@ -143,12 +150,15 @@ def inv_quantiles(a, tab, p_hi, p_lo):
     Integer a below TABLE_SIZE: scipy's values from the table. Non-integer a in
     [INTERP_MIN, TABLE_SIZE - 2): cubic interpolation between the table's integers
     (within 1e-9 relative of scipy there: the error falls as a^-3.5; tested). Otherwise
-    Halley's method, whose cost grows with sqrt(a) (belief sharing makes a fractional)."""
+    Halley's method from the interpolated value (one or two steps), or from its own
+    start below a = 2 and above the table (belief sharing makes a fractional)."""
     if a >= 1.0 and a < TABLE_SIZE and a == math.floor(a):
         j = int(a)
         return tab[0, j], tab[1, j]
     if a >= INTERP_MIN and a < TABLE_SIZE - 2:
         return _cubic(tab, 0, a), _cubic(tab, 1, a)
+    if a >= 2.0 and a < TABLE_SIZE - 2:  # the interpolation is a close start for Halley
+        return halley(a, p_hi, _cubic(tab, 0, a)), halley(a, p_lo, _cubic(tab, 1, a))
     return gammaincinv(a, p_hi), gammaincinv(a, p_lo)
 
 
