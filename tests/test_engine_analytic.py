@@ -25,7 +25,8 @@ from scipy import special, stats
 import gammaswarm as gs
 import gammaswarm.engine as engine
 from gammaswarm.engine import belief
-from gammaswarm.engine.quantile import TABLE_SIZE, credible_interval, gammaincinv, inv_quantiles, tables
+from gammaswarm.engine.quantile import (INTERP_MIN, TABLE_SIZE, credible_interval, gammaincinv,
+                                       inv_quantiles, tables)
 from gammaswarm.params import make_params
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -285,6 +286,25 @@ def test_credible_interval_is_invgamma_ppf(level):
             d = stats.invgamma(a, scale=b)
             assert lo == pytest.approx(d.ppf(p_lo), rel=1e-10), (a, b)
             assert hi == pytest.approx(d.ppf(p_hi), rel=1e-10), (a, b)
+
+
+@pytest.mark.parametrize("level", [0.5, 0.95, 0.999])
+def test_fractional_a_quantiles_dense(level):
+    """Every path a fractional a can take (belief sharing), on a dense grid: Halley from
+    the interpolated start (a < INTERP_MIN) and beyond the table, to 1e-10 relative; the
+    cubic interpolation of the table (INTERP_MIN <= a < TABLE_SIZE - 2) to its documented
+    1e-9 (measured worst: 8e-10 at a ~ 64.5, level 0.999; it falls as a^-3.5)."""
+    tab = tables(level)
+    p_hi, p_lo = (1 + level) / 2, (1 - level) / 2
+    a = np.concatenate([np.arange(0.05, 2.0, 0.0137), np.arange(2.0, 4200.0, 0.731),
+                        np.arange(INTERP_MIN - 1, INTERP_MIN + 40, 0.0173)])
+    a = a[a != np.floor(a)]
+    got = np.array([inv_quantiles(x, tab, p_hi, p_lo) for x in a])
+    want = np.stack([special.gammaincinv(a, p_hi), special.gammaincinv(a, p_lo)], axis=1)
+    rel = np.abs(got / want - 1).max(axis=1)
+    interp = (a >= INTERP_MIN) & (a < TABLE_SIZE - 2)
+    assert rel[~interp].max() < 1e-10, a[~interp][rel[~interp].argmax()]
+    assert rel[interp].max() < 1e-9, a[interp][rel[interp].argmax()]
 
 
 @pytest.mark.parametrize("level", [0.95, 0.8])
