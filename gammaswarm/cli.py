@@ -84,11 +84,35 @@ def run(
         existing = [t for t in ("runs", "timeseries", "samples", "robots") if (out / t).exists()]
         if existing:
             raise OutputError(f"{out} already holds {', '.join(existing)}/; choose another --out")
-    res = simulate(params, reps=reps, seed=seed, samples=samples, robots=robots)
+    res = _simulate_with_progress(params, reps, seed, samples, robots, quiet)
     if out is not None:
         res.to_parquet(out)
     from .summary import print_run_summary
     print_run_summary(res, out=out, quiet=quiet)
+
+
+RUN_BLOCK = 64
+
+
+def _simulate_with_progress(params, reps: int, seed: int, samples: bool, robots: bool, quiet: bool):
+    """Run in blocks of repetitions with a progress bar; a repetition's stream does not
+    depend on its block, so the tables equal a single call's."""
+    from .api import simulate
+    from .result import Result
+
+    if reps <= RUN_BLOCK:
+        return simulate(params, reps=reps, seed=seed, samples=samples, robots=robots)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+    parts = []
+    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TimeRemainingColumn(), disable=quiet, transient=True) as bar:
+        task = bar.add_task("runs", total=reps)
+        for first in range(0, reps, RUN_BLOCK):
+            n = min(RUN_BLOCK, reps - first)
+            parts.append(simulate(params, reps=n, seed=seed, first_rep=first, samples=samples, robots=robots))
+            bar.advance(task, n)
+    return Result.concat(parts)
 
 
 def main() -> None:

@@ -164,6 +164,19 @@ class Result:
     robots: pd.DataFrame | None = None
     meta: dict = field(default_factory=dict)
 
+    @classmethod
+    def concat(cls, parts: list["Result"]) -> "Result":
+        """One Result from blocks of repetitions of the same configuration."""
+        def cat(name):
+            frames = [getattr(r, name) for r in parts]
+            return None if frames[0] is None else pd.concat(frames, ignore_index=True)
+
+        meta = {"wall_s": sum(r.meta.get("wall_s", 0.0) for r in parts)}
+        if all("state_changes" in r.meta for r in parts):
+            meta["state_changes"] = sum(r.meta["state_changes"] for r in parts)
+        return cls(params=parts[0].params, runs=cat("runs"), timeseries=cat("timeseries"),
+                   samples=cat("samples"), robots=cat("robots"), meta=parts[0].meta | meta)
+
     def tables(self) -> dict[str, pd.DataFrame]:
         return {name: getattr(self, name) for name in TABLES if getattr(self, name) is not None}
 

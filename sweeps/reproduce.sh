@@ -8,7 +8,7 @@
 # stopped when the command is run again). The reports go to results/<name>/report/; the
 # figures that docs/reproduction.md embeds are copied to docs/figures/<name>/. The tables
 # of the document are printed by sweeps/reproduction_tables.py into
-# results/reproduction_tables.md. About 15-20 minutes on 2 cores.
+# results/reproduction_tables.md. About 1-2 minutes on 2 cores once Numba's cache is warm.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 GS=${GAMMASWARM:-gammaswarm}
@@ -26,7 +26,7 @@ done
 
 # The report of each grid: summary table, Fig. 2a/2b (typical run resimulated with its
 # samples), Fig. 2c, Fig. 3a/3b, Fig. 3c.
-for name in paper paper_literal exposure; do
+for name in paper paper_literal; do
     "$GS" report "results/$name" --resimulate --dpi "$DPI" --out "results/$name/report" --quiet
 done
 

@@ -56,6 +56,20 @@ def cell(g: pd.DataFrame) -> str:
     return f"{g['accuracy'].mean():.2f} / {M(g['end_tick'].median())} ({to})"
 
 
+def join_runs(table: pd.DataFrame, runs: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
+    """Add the runs' columns ``cols`` that ``table`` does not carry yet (by run_id)."""
+    cols = [c for c in cols if c not in table.columns]
+    return table.merge(runs[["run_id", *cols]], on="run_id") if cols else table
+
+
+def occupancy_row(row: dict, g: pd.DataFrame) -> dict:
+    t_obs, t_diss = g["mean_t_obs"].mean(), g["mean_t_diss"].mean()
+    travel = g["travel_ticks"].iloc[0]
+    row |= {"mean t_obs": f"{t_obs:,.0f}", "mean t_diss": f"{t_diss:,.0f}",
+            "robots nesting (approx.)": f"{g['n_robots'].iloc[0] * t_diss / (t_diss + t_obs + 2 * travel):.2f}"}
+    return row
+
+
 def lead(c: pd.DataFrame) -> str:
     """Consensus runs in which every robot was decided strictly before the run ended, and
     the median of end_tick - all_decided_tick over them."""
@@ -127,6 +141,15 @@ def grid_tables() -> None:
                              lead(c)})
     print(md(pd.DataFrame(rows)))
 
+    section("Nest occupancy: mean t_obs and t_diss per run (averaged over runs), and "
+            "N t_diss / (t_diss + t_obs + 2 travel_ticks), about how many robots nest at a time")
+    rows = []
+    for preset, runs in both.items():
+        for (alg, env), g in runs[runs.algorithm != "baseline"].groupby(["algorithm", "env"],
+                                                                        sort=False):
+            rows.append(occupancy_row({"preset": preset, "algorithm": alg, "env": env}, g))
+    print(md(pd.DataFrame(rows)))
+
     section("Claim 6: events observed per run (median [q25–q75]), both criteria pooled and consensus only")
     rows = []
     for preset, runs in both.items():
@@ -193,6 +216,11 @@ def study_tables() -> None:
                 for env in ("easy", "difficult"):
                     row[f"{alg} {env}"] = cell(g[(g.algorithm == alg) & (g.env == env)])
             rows.append(row)
+        print(md(pd.DataFrame(rows)))
+        print("\nNest occupancy, dmmd (as in the paper grid table)\n")
+        rows = [occupancy_row({"env": env, "time_scale": f"{ts:g}"}, g)
+                for (env, ts), g in runs[runs.algorithm == "dmmd"].groupby(["env", "time_scale"],
+                                                                           sort=False)]
         print(md(pd.DataFrame(rows)))
         print("\nEasy: mean end tick and median events observed per run\n")
         rows = []
@@ -273,8 +301,8 @@ def exposure_tables() -> None:
 
 def beliefs_table(ds, title: str, runs: pd.DataFrame) -> None:
     rob = ds.load("robots", run_ids=list(runs["run_id"]))
-    rob = rob.merge(runs[["run_id", "algorithm", "env", "estimator", "preset", "rate_0", "rate_1",
-                          "reason"]], on="run_id")
+    rob = join_runs(rob, runs, ["algorithm", "env", "estimator", "preset", "rate_0", "rate_1",
+                                "reason"])
     section(title)
     rows = []
     for (alg, env, est), g in rob.groupby(["algorithm", "env", "estimator"], sort=False):
@@ -298,13 +326,35 @@ def exposure_figure(runs: pd.DataFrame) -> None:
     algs = ["dmmd", "dmmd_sharing", "dmmd_high_prior"]
     ests = ["interarrival", "exposure"]
     sel = runs[runs.termination == "consensus"]
-    fig = Figure(figsize=(10, 6.4), layout="constrained")
+    fig = Figure(figsize=(10, 7.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 2, sharex=True)
     for j, env in enumerate(("easy", "difficult")):
-        for i, (col, label) in enumerate((("accuracy", "accuracy (fraction correct)"),
-                                          ("end_tick", "end tick (ticks)"),
-                                          ("events_observed", "events observed per run"))):
+        ax = axes[0, j]
+        outcomes = (("correct consensus", "#4c9a52"), ("wrong consensus", "#c8453a"),
+                    ("timeout, majority correct", "#bbbbbb"),
+                    ("timeout, majority wrong", "#6b4a4a"))
+        for a, alg in enumerate(algs):
+            for e, est in enumerate(ests):
+                g = sel[(sel.algorithm == alg) & (sel.env == env) & (sel.estimator == est)]
+                done = g["reason"] != "timeout"
+                right = g["accuracy"] > 0.5
+                counts = [int((done & (g["accuracy"] == 1)).sum()),
+                          int((done & (g["accuracy"] < 1)).sum()),
+                          int((~done & right).sum()), int((~done & ~right).sum())]
+                bottom = 0
+                for (name, color), c in zip(outcomes, counts):
+                    ax.bar(a + (e - 0.5) * 0.38, c, width=0.32, bottom=bottom, color=color,
+                           alpha=0.9 if e == 0 else 0.5, hatch="//" if e else None,
+                           edgecolor="#333333", linewidth=0.5,
+                           label=name if (a, e, j) == (0, 0, 0) else None)
+                    bottom += c
+        ax.set_ylabel("runs", fontsize=9)
+        ax.set_ylim(0, 64)
+        ax.grid(axis="y", alpha=0.3)
+        ax.set_title(f"{env}, consensus termination (64 runs per bar/box)", fontsize=10)
+        for i, (col, label) in ((1, ("end_tick", "end tick (ticks)")),
+                                (2, ("events_observed", "events observed per run"))):
             ax = axes[i, j]
             data, pos, colors = [], [], []
             for a, alg in enumerate(algs):
@@ -328,12 +378,11 @@ def exposure_figure(runs: pd.DataFrame) -> None:
                 ax.set_yscale("log")
             ax.set_ylabel(label, fontsize=9)
             ax.grid(axis="y", alpha=0.3)
-            if i == 0:
-                ax.set_title(f"{env}, consensus termination (64 runs per box)", fontsize=10)
         axes[2, j].set_xticks(range(len(algs)), [algorithm_label(a) for a in algs])
-    fig.legend(handles=[Patch(facecolor="#888", alpha=0.85, label="interarrival (paper)"),
-                        Patch(facecolor="#888", alpha=0.35, hatch="//", label="exposure")],
-               loc="outside lower center", ncol=2, frameon=False)
+    fig.legend(handles=[Patch(facecolor="#888", alpha=0.85, label="left: interarrival (paper)"),
+                        Patch(facecolor="#888", alpha=0.35, hatch="//", label="right: exposure"),
+                        *[Patch(facecolor=c, label=n) for n, c in outcomes]],
+               loc="outside lower center", ncol=3, frameon=False, fontsize=9)
     out = FIGURES / "exposure"
     out.mkdir(parents=True, exist_ok=True)
     fig.savefig(out / "estimators.png", dpi=90)
@@ -350,8 +399,7 @@ def interarrival_tables() -> None:
     ds = ga.open_dataset(path)
     runs = ds.runs
     samples = ds.load("samples", columns=["run_id", "area", "x", "from_arrival"])
-    samples = samples.merge(runs[["run_id", "preset", "env", "estimator", "rate_0", "rate_1"]],
-                            on="run_id")
+    samples = join_runs(samples, runs, ["preset", "env", "estimator", "rate_0", "rate_1"])
     samples["rate"] = np.where(samples["area"] == 0, samples["rate_0"], samples["rate_1"])
     samples["rel"] = samples["x"] * samples["rate"]  # sample / true mean
     section("Claim 5 (sweeps/interarrival.toml; dmmd, consensus, 16 runs per row): interarrival "
@@ -375,9 +423,7 @@ def interarrival_tables() -> None:
     if "robots" in ds.tables:
         section("Claim 5: final beliefs (sweeps/interarrival.toml), mode D = b/(a+1) relative to "
                 "the true mean, median over robots [q25–q75]")
-        rob = ds.load("robots")
-        rob = rob.merge(runs[["run_id", "preset", "env", "estimator", "rate_0", "rate_1"]],
-                        on="run_id")
+        rob = join_runs(ds.load("robots"), runs, ["preset", "env", "estimator", "rate_0", "rate_1"])
         rows = []
         for (preset, env, est), g in rob.groupby(["preset", "env", "estimator"], sort=False):
             row = {"preset": preset, "env": env, "estimator": est, "robots": len(g)}
