@@ -14,7 +14,20 @@ from typing import Any
 from .suite import ALGORITHMS, SPEC_ANCHORS, SIZES
 
 # Hand-written reasons for a missed target, keyed by target id; shown in RESULTS.md.
-EXPLANATIONS: dict[str, str] = {}
+EXPLANATIONS: dict[str, str] = {
+    "speedup_numpy": (
+        "Why: the NumPy baseline here is not the naive one. It skips the transition code on "
+        "ticks where no timer expires, so per tick it pays only a few whole-array operations; "
+        "against the naive masked-update variant and against the SPEC anchor the engine is "
+        "well past 2000x. Against this faster baseline the engine would need ~11 ns per state "
+        "change on 2 threads (it takes ~16 ns amortised); the remaining cost is the heap "
+        "update, the random draws and the buffer writes of each change, which the model needs."),
+    "first_run": (
+        "Why: Numba compiles one run loop with every sub-step of both controllers inlined "
+        "(about 11 s of LLVM and 13 s of Numba typing and lowering on this machine). Splitting "
+        "the leaf functions out and replacing parallel=True by threads over a nogil kernel cut "
+        "it from ~50 s; the cache makes every later process start in ~0.4 s."),
+}
 
 COMMAND = "python -m benchmarks"
 

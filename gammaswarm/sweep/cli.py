@@ -30,7 +30,7 @@ def sweep(
                                             help="run on the dask.distributed scheduler at ADDRESS "
                                                  "(tcp://host:8786), or 'local' to start a LocalCluster"),
     block: Optional[int] = typer.Option(None, "--block", help="repetitions per task (default: the file's "
-                                        "block, else 16); does not change the results"),
+                                        "block, else 64); does not change the results"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace a different sweep found in --out"),
     quiet: bool = typer.Option(False, "--quiet", help="plain log lines instead of a progress bar"),
     dry_run: bool = typer.Option(False, "--dry-run", help="validate and list the design points; run nothing"),

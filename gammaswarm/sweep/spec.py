@@ -25,7 +25,7 @@ from .design import (SAMPLE_METHODS, SampleDesign, check_disjoint, cross, grid_p
 
 __all__ = ["SweepSpec", "DesignPoint", "load_spec", "parse_spec", "DEFAULT_BLOCK"]
 
-DEFAULT_BLOCK = 16
+DEFAULT_BLOCK = 64
 DEFAULT_SEED = 1
 RECORDABLE = tuple(t for t in TABLES if t != "runs")  # runs are always recorded
 ENGINES = ("fast", "reference")
