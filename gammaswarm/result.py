@@ -101,56 +101,45 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
     return df
 
 
-def _ids(point: int, rep: int, n: int) -> dict:
-    return {"run_id": np.full(n, run_id(point, rep), dtype=object),
-            "point": np.full(n, point, dtype=np.int64), "rep": np.full(n, rep, dtype=np.int64)}
+def _stack(point: int, first_rep: int, lengths: list[int], columns: dict) -> pd.DataFrame:
+    """One DataFrame from per-repetition column arrays (concatenated once, not per rep)."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    reps = np.arange(first_rep, first_rep + len(lengths), dtype=np.int64)
+    ids = np.array([run_id(point, int(r)) for r in reps], dtype=object)
+    cols = {"run_id": np.repeat(ids, lengths), "point": np.full(int(lengths.sum()), point, dtype=np.int64),
+            "rep": np.repeat(reps, lengths)}
+    for name, (parts, dtype) in columns.items():
+        cols[name] = np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype)
+    return pd.DataFrame(cols)
 
 
 def _timeseries_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     K = params.n_areas
-    parts = []
-    for i, r in enumerate(recs):
-        n = len(r.ts_tick)
-        cols = _ids(point, first_rep + i, n)
-        cols["tick"] = np.asarray(r.ts_tick, dtype=np.int64)
-        counts = np.asarray(r.ts_counts, dtype=np.int64).reshape(n, K + 1)
-        cols["n_undecided"] = counts[:, K]
-        for k in range(K):
-            cols[f"n_{k}"] = counts[:, k]
-        cols["events"] = np.asarray(r.ts_events, dtype=np.int64)
-        parts.append(pd.DataFrame(cols))
-    return pd.concat(parts, ignore_index=True)
+    counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
+    columns = {"tick": ([r.ts_tick for r in recs], np.int64),
+               "n_undecided": ([c[:, K] for c in counts], np.int64)}
+    for k in range(K):
+        columns[f"n_{k}"] = ([c[:, k] for c in counts], np.int64)
+    columns["events"] = ([r.ts_events for r in recs], np.int64)
+    return _stack(point, first_rep, [len(r.ts_tick) for r in recs], columns)
 
 
 def _samples_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    parts = []
-    for i, r in enumerate(recs):
-        s = r.samples
-        n = len(s["tick"])
-        cols = _ids(point, first_rep + i, n)
-        cols["robot"] = np.asarray(s["robot"], dtype=np.int64)
-        cols["area"] = np.asarray(s["area"], dtype=np.int64)
-        cols["tick"] = np.asarray(s["tick"], dtype=np.int64)
-        cols["x"] = np.asarray(s["x"], dtype=np.float64)
-        cols["from_arrival"] = np.asarray(s["from_arrival"], dtype=bool)
-        parts.append(pd.DataFrame(cols))
-    return pd.concat(parts, ignore_index=True)
+    columns = {name: ([r.samples[name] for r in recs], dtype) for name, dtype in (
+        ("robot", np.int64), ("area", np.int64), ("tick", np.int64), ("x", np.float64),
+        ("from_arrival", bool))}
+    return _stack(point, first_rep, [len(r.samples["tick"]) for r in recs], columns)
 
 
 def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     K, N = params.n_areas, params.n_robots
-    parts = []
-    for i, r in enumerate(recs):
-        s = r.robots
-        cols = _ids(point, first_rep + i, N)
-        cols["robot"] = np.arange(N, dtype=np.int64)
-        cols["opinion"] = np.asarray(s["opinion"], dtype=np.int64)
-        for name, dtype in (("a", np.float64), ("b", np.float64), ("events", np.int64), ("visits", np.int64)):
-            arr = np.asarray(s[name], dtype=dtype).reshape(N, K)
-            for k in range(K):
-                cols[f"{name}_{k}"] = arr[:, k]
-        parts.append(pd.DataFrame(cols))
-    return pd.concat(parts, ignore_index=True)
+    columns = {"robot": ([np.arange(N)] * len(recs), np.int64),
+               "opinion": ([r.robots["opinion"] for r in recs], np.int64)}
+    for name, dtype in (("a", np.float64), ("b", np.float64), ("events", np.int64), ("visits", np.int64)):
+        arrs = [np.asarray(r.robots[name]).reshape(N, K) for r in recs]
+        for k in range(K):
+            columns[f"{name}_{k}"] = ([a[:, k] for a in arrs], dtype)
+    return _stack(point, first_rep, [N] * len(recs), columns)
 
 
 @dataclass

@@ -17,7 +17,7 @@ def start(st, out, r, i, kp, tab):
     st.base_timer[r, i] = kp.base_t_obs
     st.phase[r, i] = NESTING
     stay = 1 + randint(st.rng[r], kp.init_wait_max)
-    return make_key(stay, NESTING, i, kp.n_robots)
+    return make_key(stay, NESTING, i, kp.robot_bits)
 
 
 @step
@@ -36,14 +36,14 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         target = randint(st.rng[r], K)
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
-    return make_key(t + kp.travel_ticks, LEAVING, i, kp.n_robots), False
+    return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), False
 
 
 @step
 def arrive(st, out, r, i, t, kp, tab):
     t_obs = ceil_ticks(st.base_timer[r, i], kp.tick_cap)
     start_visit(st, out, r, i, st.target[r, i], t, t_obs, kp)
-    return make_key(t + t_obs, MEASURING, i, kp.n_robots), False
+    return make_key(t + t_obs, MEASURING, i, kp.robot_bits), False
 
 
 @step
@@ -97,11 +97,11 @@ def end_measuring(st, out, r, i, t, kp, tab):
                     best, best_rate = kk, rate
             changed = set_opinion(st, r, i, best, K)
     st.phase[r, i] = RETURNING
-    return make_key(t + kp.travel_ticks, RETURNING, i, kp.n_robots), changed
+    return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
 
 
 @step
 def enter_nest(st, out, r, i, t, kp, tab):
     st.phase[r, i] = NESTING
     stay = 1 + randint(st.rng[r], kp.init_wait_max)
-    return make_key(t + stay, NESTING, i, kp.n_robots), False
+    return make_key(t + stay, NESTING, i, kp.robot_bits), False

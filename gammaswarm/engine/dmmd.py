@@ -28,7 +28,7 @@ def start(st, out, r, i, kp, tab):
     if kp.sharing:
         nest.defer_sum(st, r, i, 0)
     stay = 1 + randint(st.rng[r], kp.init_wait_max)
-    return make_key(stay, NESTING, i, kp.n_robots)
+    return make_key(stay, NESTING, i, kp.robot_bits)
 
 
 @step
@@ -66,7 +66,7 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
                 changed = set_opinion(st, r, i, target, K)
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
-    return make_key(t + kp.travel_ticks, LEAVING, i, kp.n_robots), changed
+    return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), changed
 
 
 @step
@@ -77,7 +77,7 @@ def arrive(st, out, r, i, t, kp, tab):
     start_visit(st, out, r, i, k, t, t_obs, kp)
     st.work_a[r, i] = st.a[r, i, k]
     st.work_b[r, i] = st.b[r, i, k]
-    return make_key(t + t_obs, MEASURING, i, kp.n_robots), False
+    return make_key(t + t_obs, MEASURING, i, kp.robot_bits), False
 
 
 @step
@@ -100,7 +100,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
         refresh_interval(st, r, i, k, tab, kp)
         changed = set_opinion(st, r, i, opinion_of(st, r, i, kp.n_areas), kp.n_areas)
     st.phase[r, i] = RETURNING
-    return make_key(t + kp.travel_ticks, RETURNING, i, kp.n_robots), changed
+    return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
 
 
 @step
@@ -125,4 +125,4 @@ def enter_nest(st, out, r, i, t, kp, tab):
     nest.enter(st, r, i, t, op, kp)
     if kp.sharing:
         nest.defer_sum(st, r, i, t)
-    return make_key(t + t_diss, NESTING, i, kp.n_robots), changed
+    return make_key(t + t_diss, NESTING, i, kp.robot_bits), changed

@@ -1,6 +1,8 @@
 """Binary min-heap of int64 timer keys, one entry per robot.
 
-A key packs (tick, phase, robot) as ``(tick * 4 + phase) * n + robot``, so popping keys
+A key packs (tick, phase, robot) as ``tick << (b + 2) | phase << b | robot``, with ``b``
+bits for the robot index (``KernelParams.robot_bits``; shifts, not divisions, because
+every state change decodes a key), so popping keys
 in order processes a tick's transitions in the order of docs/model.md ("Order within a
 tick"): phase first, robot index second. Every robot always has exactly one pending
 timer, so the heap never grows: a transition replaces the top with the robot's next key.
@@ -14,23 +16,23 @@ NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
 
 
 @leaf
-def make_key(tick, phase, robot, n):
-    return (tick * 4 + phase) * n + robot
+def make_key(tick, phase, robot, bits):
+    return (tick << (bits + 2)) | (phase << bits) | robot
 
 
 @leaf
-def key_tick(key, n):
-    return key // (4 * n)
+def key_tick(key, bits):
+    return key >> (bits + 2)
 
 
 @leaf
-def key_phase(key, n):
-    return (key // n) % 4
+def key_phase(key, bits):
+    return (key >> bits) & 3
 
 
 @leaf
-def key_robot(key, n):
-    return key % n
+def key_robot(key, bits):
+    return key & ((1 << bits) - 1)
 
 
 @leaf

@@ -43,6 +43,7 @@ def run_rep(r, kp, tab, st, out):
 
     N = kp.n_robots
     K = kp.n_areas
+    B = kp.robot_bits
     tally = st.scratch_i[r]
     h = st.heap[r]
     st.cnt[r, K] = N
@@ -60,7 +61,7 @@ def run_rep(r, kp, tab, st, out):
     end = kp.max_ticks
     while True:
         key = h[0]
-        t = key_tick(key, N)
+        t = key_tick(key, B)
         te, ke = events.next_event(st, r, K)
         is_event = te < t
         if is_event:
@@ -82,14 +83,14 @@ def run_rep(r, kp, tab, st, out):
             write_row(st, out, r, next_row, K)
             next_row += rec
         if st.n_pending[r] > 0 and (is_event or t > st.pending_tick[r]
-                                    or key_phase(key, N) != RETURNING):
+                                    or key_phase(key, B) != RETURNING):
             flush_pending(st, r, K)
         if is_event:
             deliver_event(st, out, r, ke, t, kp)
             events.advance(st, r, ke, kp)
             continue
-        i = key_robot(key, N)
-        new_key, ch = _transition(st, out, r, i, key_phase(key, N), t, kp, tab, tally)
+        i = key_robot(key, B)
+        new_key, ch = _transition(st, out, r, i, key_phase(key, B), t, kp, tab, tally)
         out.n_changes[r] += 1
         changed |= ch
         replace_top(h, new_key)

@@ -13,7 +13,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..params import Params
+from ..params import ConfigError, Params
 
 CONTROLLERS = {"baseline": 0, "dmmd": 1}
 ESTIMATORS = {"interarrival": 0, "exposure": 1}
@@ -25,6 +25,7 @@ KernelParams = namedtuple("KernelParams", [
     "controller",      # CONTROLLERS
     "sharing",         # bool: dmmd_sharing belief averaging
     "n_robots", "n_areas",
+    "robot_bits",      # bits of a robot index in a timer key (heap.py)
     "rates",           # [K] events per tick
     "event_process",   # EVENT_PROCESSES
     "init_wait_max", "travel_ticks",
@@ -100,9 +101,14 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
 
     alg = get_algorithm(p.algorithm)
     max_stay = max(p.init_wait_max, p.t_diss_max)
+    tick_cap = 2 * p.max_ticks + 2 * max_stay + 8
+    robot_bits = max(1, (p.n_robots - 1).bit_length())
+    if (3 * tick_cap).bit_length() + robot_bits + 2 > 62:
+        raise ConfigError(f"n_robots={p.n_robots} with max_ticks={p.max_ticks} does not fit the "
+                          f"engine's 63-bit timer keys; lower one of them")
     return KernelParams(
         controller=CONTROLLERS[alg.controller], sharing=alg.sharing,
-        n_robots=p.n_robots, n_areas=p.n_areas,
+        n_robots=p.n_robots, n_areas=p.n_areas, robot_bits=robot_bits,
         rates=np.asarray(p.rates, dtype=np.float64), event_process=EVENT_PROCESSES["poisson"],
         init_wait_max=p.init_wait_max, travel_ticks=p.travel_ticks,
         prior_a=float(p.prior_a), prior_b=float(p.prior_b), estimator=ESTIMATORS[p.estimator],
@@ -115,7 +121,7 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
         base_balance=p.base_balance, base_min_visits=p.base_min_visits, base_window=p.base_window,
         base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
         termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
-        record_every=p.record_every, max_stay=max_stay, tick_cap=2 * p.max_ticks + 2 * max_stay + 8,
+        record_every=p.record_every, max_stay=max_stay, tick_cap=tick_cap,
         rec_samples=bool(rec_samples),
     )
 
