@@ -19,9 +19,9 @@ EXPLANATIONS: dict[str, str] = {
         "Why: the NumPy baseline here is not the naive one. It skips the transition code on "
         "ticks where no timer expires, so per tick it pays only a few whole-array operations; "
         "against the naive masked-update variant and against the SPEC anchor the engine is "
-        "well past 2000x. Against this faster baseline the engine would need ~11 ns per state "
-        "change on 2 threads (it takes ~16 ns amortised); the remaining cost is the heap "
-        "update, the random draws and the buffer writes of each change, which the model needs."),
+        "well past 2000x. Against this faster baseline the engine's cost per state change "
+        "(the facts column) would have to fall by the ratio shown; what remains per change "
+        "is the heap update, the random draws and the buffer writes the model needs."),
     "first_run": (
         "Why: Numba compiles one run loop with every sub-step of both controllers inlined "
         "(about 11 s of LLVM and 13 s of Numba typing and lowering on this machine). Splitting "
