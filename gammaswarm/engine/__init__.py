@@ -59,7 +59,7 @@ def _refresh_numba_cache() -> None:
             if path.is_dir():
                 for f in path.iterdir():
                     if f.suffix in (".nbi", ".nbc") and f.name.split(".")[0] in modules:
-                        f.unlink()
+                        f.unlink(missing_ok=True)
             path.mkdir(parents=True, exist_ok=True)
             stamp.write_text(digest)
         except OSError:

@@ -124,6 +124,11 @@ class ProcessBackend:
 
     def __init__(self, workers: int):
         import multiprocessing
+
+        # checks the compiled-kernel cache against the engine sources once, here,
+        # before the workers start and load it (gammaswarm/engine/__init__.py)
+        import gammaswarm.engine  # noqa: F401
+
         self.workers = workers
         self.description = f"{workers} local processes"
         self.executor = ProcessPoolExecutor(max_workers=workers,
