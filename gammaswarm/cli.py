@@ -4,7 +4,6 @@ Python API and prints. Every user error is one line on stderr and exit code 2.""
 from __future__ import annotations
 
 import functools
-import sys
 from pathlib import Path
 from typing import Callable, List, Optional
 
@@ -69,7 +68,6 @@ def run(
     quiet: bool = typer.Option(False, "--quiet", help="print only the summary line"),
 ) -> None:
     """Run repetitions of one configuration and print a summary."""
-    from .api import simulate
     from .params import make_params
     from .result import check_writable
 

@@ -108,7 +108,6 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             extra = {j: (out2, m) for m, j in enumerate(over)}
         else:
             extra = {}
-    K = p.n_areas
     recs = []
     for r in range(reps):
         n = int(out.ts_len[r])

@@ -7,7 +7,6 @@ Repetitions are independent and run in parallel (``prange``), each with its own
 random stream and its own slice of every buffer.
 """
 
-import numpy as np
 from .jit import loop, step
 
 from . import baseline, dmmd, events

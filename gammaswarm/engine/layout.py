@@ -8,7 +8,6 @@ W = ring-buffer length, T = timeseries rows, S = sample capacity.
 
 from __future__ import annotations
 
-import math
 from collections import namedtuple
 
 import numpy as np
