@@ -289,7 +289,8 @@ SUMMARY_COLUMNS = ("runs", "accuracy_mean", "fully_correct", "end_tick_q25", "en
                    "events_q75", "all_decided_runs", "all_decided_median")
 
 
-def _summary_of(group: pd.DataFrame) -> dict:
+def summarize_runs(group: pd.DataFrame) -> dict:
+    """The SUMMARY_COLUMNS of one set of runs (see :func:`summarize`)."""
     acc = group["accuracy"].astype(float)
     end = group["end_tick"].astype(float)
     ev = group["events_observed"].astype(float)
@@ -333,7 +334,7 @@ def summarize(runs: pd.DataFrame, by: Sequence[str] | None = None) -> pd.DataFra
     keys = list(design_keys(runs) if by is None else by)
     if not keys:
         row = {"point": int(runs["point"].iloc[0]) if runs["point"].nunique() == 1 else pd.NA}
-        row.update(_summary_of(runs))
+        row.update(summarize_runs(runs))
         out = pd.DataFrame([row])
     else:
         rows = []
@@ -341,7 +342,7 @@ def summarize(runs: pd.DataFrame, by: Sequence[str] | None = None) -> pd.DataFra
             values = values if isinstance(values, tuple) else (values,)
             row = dict(zip(keys, values))
             row["point"] = int(group["point"].iloc[0]) if group["point"].nunique() == 1 else pd.NA
-            row.update(_summary_of(group))
+            row.update(summarize_runs(group))
             rows.append(row)
         out = pd.DataFrame(rows)[["point", *keys, *SUMMARY_COLUMNS]]
     out["point"] = out["point"].astype("Int64")

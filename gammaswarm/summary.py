@@ -1,23 +1,9 @@
-"""Human-readable summaries of results (rich tables), shared by `run` and `sweep`."""
+"""The summary `gammaswarm run` prints (numbers from :func:`gammaswarm.analysis.summarize_runs`)."""
 
 from __future__ import annotations
 
-import pandas as pd
 from rich.console import Console
 from rich.table import Table
-
-
-def summarize_runs(runs: pd.DataFrame) -> dict:
-    """Headline numbers of a set of runs."""
-    acc = runs["accuracy"].astype(float)
-    return {
-        "runs": len(runs),
-        "accuracy_mean": float(acc.mean()) if acc.notna().any() else float("nan"),
-        "fully_correct": int((acc == 1.0).sum()),
-        "end_tick_median": float(runs["end_tick"].median()),
-        "timeouts": int((runs["reason"] == "timeout").sum()),
-        "events_median": float(runs["events_observed"].median()),
-    }
 
 
 def _fmt(x: float) -> str:
@@ -27,7 +13,11 @@ def _fmt(x: float) -> str:
 
 
 def print_run_summary(res, out=None, quiet: bool = False) -> None:
+    from .analysis import summarize_runs
+
     s = summarize_runs(res.runs)
+    s["fully_correct"] = int(round(s["fully_correct"] * res.runs["accuracy"].notna().sum())) \
+        if s["fully_correct"] == s["fully_correct"] else 0
     p = res.params
     console = Console(stderr=False, highlight=False)
     line = (f"{p.algorithm} {p.env} {p.termination}: {s['runs']} runs, accuracy {_fmt(s['accuracy_mean'])}"

@@ -350,16 +350,13 @@ def summarize(out: str | os.PathLike, spec: SweepSpec) -> pd.DataFrame:
     summarised whole): runs, mean accuracy, median end tick, timeouts, median events."""
     import pyarrow.dataset as ds
 
+    from ..analysis import summarize_runs
+
     runs = ds.dataset(Path(out) / "runs", format="parquet").to_table(
-        columns=["point", "accuracy", "end_tick", "reason", "events_observed"]).to_pandas()
-    by = runs.groupby("point")
-    summary = pd.DataFrame({
-        "runs": by.size(),
-        "accuracy_mean": by["accuracy"].mean(),
-        "end_tick_median": by["end_tick"].median(),
-        "timeouts": (runs["reason"] == "timeout").groupby(runs["point"]).sum(),
-        "events_median": by["events_observed"].median(),
-    })
+        columns=["point", "accuracy", "end_tick", "reason", "events_observed",
+                 "all_decided_tick"]).to_pandas()
+    summary = pd.DataFrame([summarize_runs(g) | {"point": p} for p, g in runs.groupby("point")]
+                           ).set_index("point")
     for key in reversed(spec.design_keys):
         summary.insert(0, key, [param_columns(spec.points[p].params)[key] for p in summary.index])
     return summary.reset_index()
