@@ -37,10 +37,10 @@ def user_errors(fn: Callable) -> Callable:
 
 
 def _params_epilog() -> str:
-    lines = ["Parameters for --set key=value (value is TOML: 0.5, true, [1e-4,2e-4], or a word):", ""]
-    for name, kind, default, meaning in parameter_help():
-        lines.append(f"  {name} ({kind}, default {default}): {meaning}")
-    return "\n\n".join(["\n".join(lines[:2]), "\n".join(lines[2:])]).replace("\n  ", "\n\n  ")
+    # rich joins single newlines, so every entry is its own paragraph
+    head = "Parameters for --set key=value (value is TOML: 0.5, true, [1e-4,2e-4], or a word):"
+    rows = [f"  {name} ({kind}, default {default}): {meaning}" for name, kind, default, meaning in parameter_help()]
+    return "\n\n".join([head, *rows])
 
 
 def collect_overrides(sets: Optional[List[str]]) -> dict:

@@ -20,6 +20,7 @@ from pathlib import Path
 from ..params import Params
 from ..result import RepRecord
 from ..seeding import rep_states
+from ..system import usable_cores
 from .layout import allocate_output, allocate_state, kernel_params, sample_capacity_guess
 from .quantile import tables
 
@@ -74,7 +75,7 @@ def default_threads() -> int:
     env = os.environ.get("GAMMASWARM_THREADS")
     if env:
         return max(1, int(env))
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    return usable_cores()
 
 
 def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: int | None = None):

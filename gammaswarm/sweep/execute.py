@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
+from ..system import usable_cores
 from .dataset import SweepDir, Task, conform_table, design_columns, plan_tasks, write_task_files
 from .spec import SweepSpec
 
@@ -96,9 +97,7 @@ def _init_process_worker() -> None:
 
 
 def default_workers() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
+    return usable_cores()
 
 
 # --- backends: run a function over items, yield results as they complete --------------
