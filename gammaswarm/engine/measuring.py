@@ -2,7 +2,7 @@
 
 from .jit import step
 
-from . import events
+from . import events, lists
 from .belief import add_to_window
 from .heap import MEASURING
 
@@ -13,9 +13,7 @@ INTERARRIVAL = 0
 def start_visit(st, out, r, i, k, t, t_obs, kp):
     """Robot i starts Measuring area k at tick t for t_obs ticks."""
     n = st.n_meas[r, k]
-    st.meas_list[r, k, n] = i
-    st.list_pos[r, i] = n
-    st.n_meas[r, k] = n + 1
+    st.n_meas[r, k] = lists.add(st.meas_list[r, k], st.list_pos[r], n, i)
     if n == 0:
         events.start(st, r, k, t, kp)
     st.phase[r, i] = MEASURING
@@ -29,12 +27,7 @@ def start_visit(st, out, r, i, k, t, t_obs, kp):
 
 @step
 def end_visit(st, r, i, k):
-    n = st.n_meas[r, k]
-    p = st.list_pos[r, i]
-    last = st.meas_list[r, k, n - 1]
-    st.meas_list[r, k, p] = last
-    st.list_pos[r, last] = p
-    st.n_meas[r, k] = n - 1
+    st.n_meas[r, k] = lists.remove(st.meas_list[r, k], st.list_pos[r], st.n_meas[r, k], i)
 
 
 @step

@@ -11,25 +11,10 @@ when the robot was away for less than the longest possible stay, which almost ne
 happens with the paper's constants. Cost: O(K) per arrival and departure.
 """
 
+from . import lists
 from .jit import step
 
 from .rng import uniform
-
-
-@step
-def _list_add(lst, pos, n, r, i):
-    lst[r, n] = i
-    pos[r, i] = n
-
-
-@step
-def _list_remove(lst, pos, n, r, i):
-    """Swap-remove robot i from a list of length n; returns the new length."""
-    p = pos[r, i]
-    last = lst[r, n - 1]
-    lst[r, p] = last
-    pos[r, last] = p
-    return n - 1
 
 
 @step
@@ -50,8 +35,7 @@ def enter(st, r, i, t, op, kp):
         st.occ[r, op] += 1
     st.bcast[r, i] = op
     st.nest_start[r, i] = t
-    _list_add(st.nest_list, st.list_pos, st.n_nest[r], r, i)
-    st.n_nest[r] += 1
+    st.n_nest[r] = lists.add(st.nest_list[r], st.list_pos[r], st.n_nest[r], i)
 
 
 @step
@@ -62,7 +46,7 @@ def leave(st, r, i, t, kp, tally):
     op = st.bcast[r, i]
     if op >= 0:
         st.occ[r, op] -= 1
-    st.n_nest[r] = _list_remove(st.nest_list, st.list_pos, st.n_nest[r], r, i)
+    st.n_nest[r] = lists.remove(st.nest_list[r], st.list_pos[r], st.n_nest[r], i)
     st.last_exit[r, i] = t
     if kp.sharing:
         _sums_remove(st, r, i, kp.n_areas)
