@@ -23,7 +23,7 @@ def resolve_params(params: Params | dict | None = None, **overrides: Any) -> Par
 
 def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 0, point: int = 0,
              first_rep: int = 0, samples: bool = False, robots: bool = False,
-             engine: str = "fast", **overrides: Any) -> Result:
+             events: bool = False, engine: str = "fast", **overrides: Any) -> Result:
     """Run ``reps`` repetitions of one configuration.
 
     ``params`` is a :class:`Params` (or dict); keyword ``overrides`` change single
@@ -31,8 +31,11 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     Repetition ``r`` (``first_rep <= r < first_rep + reps``) uses the random stream
     ``SeedSequence(seed, spawn_key=(point, r))``, so any block of repetitions gives the
     same rows as the whole batch. ``engine="reference"`` runs the slow tick-by-tick twin.
-    Returns a :class:`Result` with ``.runs``, ``.timeseries`` (and ``.samples``,
-    ``.robots`` when asked for) as DataFrames.
+    The hazard world of repetition ``r`` is seeded from ``(seed, r)`` alone
+    (docs/model.md, "Random streams"), so two configurations with the same seed and world
+    parameters face the same hazards. Returns a :class:`Result` with ``.runs``,
+    ``.timeseries`` (and ``.samples``, ``.robots``, ``.events`` when asked for) as
+    DataFrames.
     """
     p = resolve_params(params, **overrides)
     for name, value in (("reps", reps), ("seed", seed), ("point", point), ("first_rep", first_rep)):
@@ -50,7 +53,7 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     else:
         raise ConfigError(f"engine must be 'fast' or 'reference', got {engine!r}")
     recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
-                     samples=samples, robots=robots)
+                     samples=samples, robots=robots, events=events)
     meta = {"engine": engine, "wall_s": time.perf_counter() - t0}
     if all(hasattr(r, "n_changes") for r in recs):
         meta["state_changes"] = int(sum(r.n_changes for r in recs))

@@ -10,7 +10,7 @@ from typing import Callable, List, Optional
 import typer
 
 from .params import ConfigError, parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
-from .result import OutputError
+from .result import TABLES, OutputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Simulate a robot swarm deciding which area is safer from hazard-event timing.")
@@ -65,6 +65,7 @@ def run(
     out: Optional[Path] = typer.Option(None, help="write runs/ and timeseries/ Parquet datasets here"),
     samples: bool = typer.Option(False, "--samples", help="also record every interarrival sample"),
     robots: bool = typer.Option(False, "--robots", help="also record each robot's final state"),
+    events: bool = typer.Option(False, "--events", help="also record every hazard event of the world"),
     quiet: bool = typer.Option(False, "--quiet", help="print only the summary line"),
 ) -> None:
     """Run repetitions of one configuration and print a summary."""
@@ -79,10 +80,11 @@ def run(
         raise ConfigError(f"reps must be >= 1, got {reps}")
     if out is not None:
         check_writable(out)
-        existing = [t for t in ("runs", "timeseries", "samples", "robots") if (out / t).exists()]
+        existing = [t for t in TABLES if (out / t).exists()]
         if existing:
             raise OutputError(f"{out} already holds {', '.join(existing)}/; choose another --out")
-    res = _simulate_with_progress(params, reps, seed, samples, robots, quiet)
+    res = _simulate_with_progress(params, reps, seed, dict(samples=samples, robots=robots, events=events),
+                                  quiet)
     if out is not None:
         res.to_parquet(out)
     from .summary import print_run_summary
@@ -92,14 +94,14 @@ def run(
 RUN_BLOCK = 64
 
 
-def _simulate_with_progress(params, reps: int, seed: int, samples: bool, robots: bool, quiet: bool):
+def _simulate_with_progress(params, reps: int, seed: int, record: dict, quiet: bool):
     """Run in blocks of repetitions with a progress bar; a repetition's stream does not
     depend on its block, so the tables equal a single call's."""
     from .api import simulate
     from .result import Result
 
     if reps <= RUN_BLOCK:
-        return simulate(params, reps=reps, seed=seed, samples=samples, robots=robots)
+        return simulate(params, reps=reps, seed=seed, **record)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     parts = []
@@ -108,7 +110,7 @@ def _simulate_with_progress(params, reps: int, seed: int, samples: bool, robots:
         task = bar.add_task("runs", total=reps)
         for first in range(0, reps, RUN_BLOCK):
             n = min(RUN_BLOCK, reps - first)
-            parts.append(simulate(params, reps=n, seed=seed, first_rep=first, samples=samples, robots=robots))
+            parts.append(simulate(params, reps=n, seed=seed, first_rep=first, **record))
             bar.advance(task, n)
     return Result.concat(parts)
 

@@ -34,10 +34,18 @@ class ConfigError(ValueError):
     """A configuration problem, reported to the user as one line."""
 
 
-def _p(default: Any, help: str, kind: str | None = None, choices: tuple[str, ...] = (), lo=None,
-       lo_open: bool = False, hi=None, hi_open: bool = False) -> Any:
-    meta = {"help": help, "kind": kind, "choices": choices, "lo": lo, "lo_open": lo_open,
-            "hi": hi, "hi_open": hi_open}
+#: shapes a parameter value can have (``shape`` metadata). It drives validation, ``--set``
+#: parsing, ``--help``, design grids and the Parquet columns (gammaswarm/result.py):
+#: ``scalar`` one value; ``per_area`` a list with one number per area (a JSON column plus
+#: ``<column>_<k>`` columns); ``schedule`` a list of rows ``[tick, value_0 .. value_{K-1}]``
+#: (a JSON column).
+SHAPES = ("scalar", "per_area", "schedule")
+
+
+def _p(default: Any, help: str, shape: str = "scalar", choices: tuple[str, ...] = (), lo=None,
+       lo_open: bool = False, hi=None, hi_open: bool = False, column: str | None = None) -> Any:
+    meta = {"help": help, "shape": shape, "choices": choices, "lo": lo, "lo_open": lo_open,
+            "hi": hi, "hi_open": hi_open, "column": column}
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -59,8 +67,20 @@ class Params:
     preset: str = _p("literal", "reading of the paper: literal (SPEC.md as written) or paper",
                      choices=("literal", "paper"))
     rates: tuple = _p((1 / 20000, 1 / 10000), "hazard rate per tick of each area; argmin is correct",
-                      kind="rates")
+                      shape="per_area", lo=0, lo_open=True, column="rate")
     n_robots: int = _p(50, "swarm size N", lo=1)
+    # --- the hazard world (gammaswarm/engine/world.py) ---------------------------
+    hazard: str = _p("poisson", "hazard process of each area: poisson, or weibull renewal gaps",
+                     choices=("poisson", "weibull"))
+    weibull_shape: float = _p(1.0, "Weibull shape beta of the gaps (hazard = weibull); mean gap 1/rate",
+                              lo=0.01, hi=1000)
+    rate_changes: tuple = _p((), "rows [tick, rate_0, ..]: from that tick the rates are the row's",
+                             shape="schedule")
+    detect_prob: float = _p(1.0, "probability that a measuring robot notices each real event",
+                            lo=0, lo_open=True, hi=1)
+    false_alarm_rate: float = _p(0.0, "spurious events per tick a measuring robot perceives", lo=0)
+    forget: float = _p(0.0, "belief decay towards the prior before each new sample (extension)",
+                       lo=0, hi=1, hi_open=True)
     # --- controller --------------------------------------------------------------
     init_wait_max: int = _p(500, "first nest stay is uniform in [1, init_wait_max]", lo=1)
     travel_ticks: int = _p(100, "duration of Leaving and of Returning", lo=1)
@@ -110,18 +130,39 @@ class Params:
 
     @property
     def correct_area(self) -> int:
-        """Index of the unique safest area, or -1 when the lowest rate is tied."""
-        lo = min(self.rates)
-        winners = [k for k, r in enumerate(self.rates) if r == lo]
-        return winners[0] if len(winners) == 1 else -1
+        """Index of the unique safest area under ``rates`` (the rates at tick 0), or -1
+        when the lowest rate is tied. With ``rate_changes`` a run's answer is
+        :func:`correct_area_of` the rates in force at its end."""
+        return correct_area_of(self.rates)
+
+    def rates_at(self, tick: int) -> tuple:
+        """The rates in force at ``tick``: those of the last ``rate_changes`` row with a
+        tick <= ``tick``, else ``rates``."""
+        current = self.rates
+        for row in self.rate_changes:
+            if row[0] <= tick:
+                current = tuple(row[1:])
+        return current
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain values: per-area vectors as lists, schedules as lists of lists."""
         d = dataclasses.asdict(self)
-        d["rates"] = list(self.rates)
+        for name, f in PARAMETERS.items():
+            if f.metadata["shape"] == "per_area":
+                d[name] = list(d[name])
+            elif f.metadata["shape"] == "schedule":
+                d[name] = [list(row) for row in d[name]]
         return d
 
     def replace(self, **overrides: Any) -> "Params":
         return make_params(self.to_dict() | overrides)
+
+
+def correct_area_of(rates) -> int:
+    """Index of the unique lowest rate, or -1 when it is tied."""
+    lo = min(rates)
+    winners = [k for k, r in enumerate(rates) if r == lo]
+    return winners[0] if len(winners) == 1 else -1
 
 
 PARAMETERS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Params)}
@@ -149,10 +190,63 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 def _type_name(f: dataclasses.Field) -> str:
-    if f.metadata.get("kind") == "rates":
-        return "list of floats"
+    shape = f.metadata["shape"]
+    if shape == "per_area":
+        return "list of floats, one per area"
+    if shape == "schedule":
+        return "list of [tick, rate_0, ..] rows"
     return {int: "int", float: "float", bool: "bool", str: "string"}.get(
         type(_DEFAULTS[f.name]), "value")
+
+
+def _number(name: str, x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise ConfigError(f"{name}: {what} must be a finite number, got {x!r}")
+    return float(x)
+
+
+def _list(name: str, value: Any, what: str) -> list:
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise ConfigError(f"{name} must be {what}, got {value!r}")
+    return list(value)
+
+
+def _per_area(name: str, value: Any, meta: Mapping) -> tuple:
+    out = tuple(_bounded(name, _number(name, x, "every entry"), meta)
+                for x in _list(name, value, "a list of numbers, one per area"))
+    if len(out) < 2:
+        raise ConfigError(f"{name} needs at least two areas, got {len(out)}")
+    return out
+
+
+def _schedule(name: str, value: Any) -> tuple:
+    """Rows ``[tick, rate_0, ..]``: ticks whole, >= 0 and strictly increasing; rates > 0.
+    Row lengths are checked against the number of areas in :func:`make_params`."""
+    rows = []
+    for row in _list(name, value, "a list of [tick, rate_0, rate_1, ..] rows"):
+        row = _list(name, row, "a list of [tick, rate_0, rate_1, ..] rows")
+        if len(row) < 3:
+            raise ConfigError(f"{name}: row {row!r} needs a tick and a rate per area")
+        tick = _number(name, row[0], "a change tick")
+        if not tick.is_integer() or tick < 0:
+            raise ConfigError(f"{name}: change ticks must be whole and >= 0, got {row[0]!r}")
+        rates = tuple(_number(name, x, "a rate") for x in row[1:])
+        if min(rates) <= 0:
+            raise ConfigError(f"{name}: rates must be > 0, got row {row!r}")
+        if rows and tick <= rows[-1][0]:
+            raise ConfigError(f"{name}: change ticks must be strictly increasing, got {int(tick)} "
+                              f"after {rows[-1][0]}")
+        rows.append((int(tick),) + rates)
+    return tuple(rows)
+
+
+def _bounded(name: str, value: Any, meta: Mapping) -> Any:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
+        raise ConfigError(f"{name} must be {'>' if meta['lo_open'] else '>='} {lo}, got {value!r}")
+    if hi is not None and (value > hi or (meta["hi_open"] and value == hi)):
+        raise ConfigError(f"{name} must be {'<' if meta['hi_open'] else '<='} {hi}, got {value!r}")
+    return value
 
 
 def _coerce(name: str, value: Any) -> Any:
@@ -160,20 +254,10 @@ def _coerce(name: str, value: Any) -> Any:
     f = PARAMETERS[name]
     meta = f.metadata
     default = _DEFAULTS[name]
-    if meta.get("kind") == "rates":
-        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
-            raise ConfigError(f"rates must be a list of numbers, got {value!r}")
-        out = []
-        for r in value:
-            if isinstance(r, bool) or not isinstance(r, (int, float)):
-                raise ConfigError(f"rates must be a list of numbers, got {value!r}")
-            r = float(r)
-            if not math.isfinite(r) or r <= 0:
-                raise ConfigError(f"rates must be finite and > 0, got {r!r}")
-            out.append(r)
-        if len(out) < 2:
-            raise ConfigError(f"rates needs at least two areas, got {len(out)}")
-        return tuple(out)
+    if meta["shape"] == "per_area":
+        return _per_area(name, value, meta)
+    if meta["shape"] == "schedule":
+        return _schedule(name, value)
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
@@ -197,12 +281,7 @@ def _coerce(name: str, value: Any) -> Any:
         if meta["choices"] and value not in meta["choices"]:
             raise ConfigError(f"{name} must be one of {', '.join(meta['choices'])}; got {value!r}")
         return value
-    lo, hi = meta.get("lo"), meta.get("hi")
-    if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
-        raise ConfigError(f"{name} must be {'>' if meta['lo_open'] else '>='} {lo}, got {value!r}")
-    if hi is not None and (value > hi or (meta["hi_open"] and value == hi)):
-        raise ConfigError(f"{name} must be {'<' if meta['hi_open'] else '<='} {hi}, got {value!r}")
-    return value
+    return _bounded(name, value, meta)
 
 
 def unknown_key_error(key: str, valid: list[str] | None = None) -> ConfigError:
@@ -243,7 +322,32 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     if p.base_events_lo > p.base_events_hi:
         raise ConfigError(f"base_events_lo ({p.base_events_lo}) must not exceed base_events_hi "
                           f"({p.base_events_hi})")
+    _check_world(p)
     return p
+
+
+#: most hazard events (or false alarms) a run may be expected to draw; beyond it a run
+#: would take hours, so the configuration is refused up front
+MAX_EXPECTED_EVENTS = 1e9
+
+
+def _check_world(p: Params) -> None:
+    """Cross-checks of the hazard world that single values cannot show."""
+    K = p.n_areas
+    for row in p.rate_changes:
+        if len(row) != K + 1:
+            raise ConfigError(f"rate_changes: row {list(row)} has {len(row) - 1} rates; "
+                              f"rates has {K} areas")
+    top = max([max(p.rates)] + [max(row[1:]) for row in p.rate_changes])
+    expected = top * p.max_ticks
+    if expected > MAX_EXPECTED_EVENTS:
+        raise ConfigError(f"a rate of {top:g} per tick over max_ticks={p.max_ticks} means ~{expected:.2g} "
+                          f"events per area; at most {MAX_EXPECTED_EVENTS:.0e} are allowed")
+    spurious = p.false_alarm_rate * p.max_ticks * p.n_robots
+    if spurious > MAX_EXPECTED_EVENTS:
+        raise ConfigError(f"false_alarm_rate={p.false_alarm_rate:g} with {p.n_robots} robots over "
+                          f"max_ticks={p.max_ticks} means up to ~{spurious:.2g} false alarms; at most "
+                          f"{MAX_EXPECTED_EVENTS:.0e} are allowed")
 
 
 def parse_value(text: str) -> Any:

@@ -7,8 +7,11 @@ each step. It shares no model code with the compiled engine (``gammaswarm/engine
 it uses only ``params``, ``result`` and ``seeding``. The fast engine is tested
 statistically against it.
 
-Hazard events: a Poisson(``rates[k]``) count for every area and every tick (drawn in
-blocks for speed; every tick still gets its own independent Poisson count).
+Hazard events: :class:`World` walks every area's event times tick by tick, watched or
+not, each area from its own NumPy Generator seeded from (seed, rep, area): exponential
+or Weibull gaps, a redraw from the change tick at each ``rate_changes`` row.
+:class:`Senses` thins what a measuring robot perceives (``detect_prob``) and adds its
+false alarms (``false_alarm_rate``), from the repetition's sensing Generator.
 
 Bookkeeping conventions (docs/model.md leaves these open):
 
@@ -32,7 +35,7 @@ from scipy.special import gammaincinv
 
 from .params import Params
 from .result import REASON_CODE, RepRecord
-from .seeding import rep_generator
+from .seeding import rep_generator, sense_generator, world_generators
 
 __all__ = ["run_batch", "run_rep", "credible_interval", "opinion_from_belief", "majority_vote",
            "visit_samples", "AreaBelief"]
@@ -127,9 +130,10 @@ class AreaBelief:
     """One robot's belief (a, b) about one area, with the ring buffer of its own last
     ``window`` samples (interarrival: x; exposure: (n, t_obs) per visit)."""
 
-    __slots__ = ("a", "b", "prior_a", "prior_b", "window", "buf")
+    __slots__ = ("a", "b", "prior_a", "prior_b", "window", "buf", "forget")
 
-    def __init__(self, prior_a: float, prior_b: float, window: int):
+    def __init__(self, prior_a: float, prior_b: float, window: int, forget: float = 0.0):
+        self.forget = float(forget)
         self.a = float(prior_a)
         self.b = float(prior_b)
         self.prior_a = float(prior_a)
@@ -137,9 +141,17 @@ class AreaBelief:
         self.window = int(window)
         self.buf = deque()
 
+    def decay(self) -> None:
+        """``forget`` (extension): before a new sample the belief moves back towards the
+        prior, a <- prior_a + (1 - forget)(a - prior_a), b likewise."""
+        if self.forget > 0.0:
+            self.a = self.prior_a + (1.0 - self.forget) * (self.a - self.prior_a)
+            self.b = self.prior_b + (1.0 - self.forget) * (self.b - self.prior_b)
+
     def add_interarrival(self, x: float) -> None:
         """a += 1, b += x; then, if the buffer was full, the oldest sample leaves:
         a = max(a - 1, prior_a), b = max(b - x_old, prior_b)."""
+        self.decay()
         self.a += 1.0
         self.b += x
         if self.window > 0:
@@ -152,6 +164,7 @@ class AreaBelief:
     def add_exposure(self, n: int, t_obs: int) -> None:
         """a += n, b += t_obs; then, if the buffer was full, the oldest visit leaves:
         a = max(a - n_old, prior_a), b = max(b - t_obs_old, prior_b)."""
+        self.decay()
         self.a += n
         self.b += t_obs
         if self.window > 0:
@@ -167,19 +180,14 @@ class AreaBelief:
 
 
 class _Randoms:
-    """Block-drawn uniforms and per-tick Poisson event counts from one Generator."""
+    """Block-drawn uniforms from one Generator (the robots' decisions)."""
 
     UNIFORM_BLOCK = 1024
-    EVENT_BLOCK = 4096
 
-    def __init__(self, rng: np.random.Generator, rates: tuple):
+    def __init__(self, rng: np.random.Generator):
         self.rng = rng
-        self.rates = np.asarray(rates, dtype=np.float64)
         self._u: list = []
         self._ui = 0
-        self._ev_base = 0           # first tick of the current event block
-        self._ev_end = 0            # one past its last tick
-        self._ev: dict = {}         # tick -> [counts per area] for ticks with any event
 
     def uniform(self) -> float:
         if self._ui >= len(self._u):
@@ -199,16 +207,60 @@ class _Randoms:
             return options[0]
         return options[self.index(len(options))]
 
-    def events(self, t: int):
-        """Poisson counts of tick ``t`` per area (None when all are zero). Must be called
-        for t = 0, 1, 2, ... in order."""
-        if t >= self._ev_end:
-            block = self.rng.poisson(self.rates, size=(self.EVENT_BLOCK, len(self.rates)))
-            self._ev_base = t
-            self._ev_end = t + self.EVENT_BLOCK
-            nz = np.flatnonzero(block.any(axis=1))
-            self._ev = {t + int(i): block[i].tolist() for i in nz}
-        return self._ev.get(t)
+
+class World:
+    """The hazard world: for each area, the real times of its events, from tick 0.
+
+    Area k's next event is at real time ``nxt[k]``; it belongs to tick floor(nxt[k]).
+    Gaps are Exponential(mean 1/rate) or Weibull(shape beta, scale 1/(rate Gamma(1+1/beta))).
+    At a change tick c the rates become the row's and every area's next event is drawn
+    afresh as c + gap (the renewal restarts at c)."""
+
+    def __init__(self, p: Params, gens: list):
+        self.gens = gens
+        self.weibull = p.hazard == "weibull"
+        self.beta = p.weibull_shape
+        self.rates = list(p.rates)
+        self.changes = {row[0]: list(row[1:]) for row in p.rate_changes}
+        self.nxt = [self.gap(k) for k in range(len(gens))]
+
+    def gap(self, k: int) -> float:
+        rate = self.rates[k]
+        if self.weibull:
+            scale = 1.0 / (rate * math.gamma(1.0 + 1.0 / self.beta))
+            return scale * float(self.gens[k].weibull(self.beta))
+        return float(self.gens[k].exponential(1.0 / rate))
+
+    def events(self, t: int) -> list:
+        """Number of events of tick ``t`` in each area. Call for t = 0, 1, 2, ... in order."""
+        if t in self.changes:
+            self.rates = self.changes[t]
+            self.nxt = [t + self.gap(k) for k in range(len(self.gens))]
+        counts = []
+        for k in range(len(self.gens)):
+            c = 0
+            while self.nxt[k] < t + 1:
+                c += 1
+                self.nxt[k] += self.gap(k)
+            counts.append(c)
+        return counts
+
+
+class Senses:
+    """What a measuring robot perceives: each real event with probability ``detect_prob``,
+    plus Poisson(``false_alarm_rate``) spurious events in every tick it measures."""
+
+    def __init__(self, p: Params, rng: np.random.Generator):
+        self.rng = rng
+        self.p_detect = p.detect_prob
+        self.fa_rate = p.false_alarm_rate
+
+    def perceived(self, real: int) -> int:
+        if self.p_detect < 1.0 and real:
+            real = int(self.rng.binomial(real, self.p_detect))
+        if self.fa_rate > 0.0:
+            real += int(self.rng.poisson(self.fa_rate))
+        return real
 
 
 # ---------------------------------------------------------------------------------
@@ -238,7 +290,7 @@ class Robot:
             self.last_visits = deque(maxlen=p.base_window)          # n of last visits, any area
             self.area_visits = [deque(maxlen=p.base_window) for _ in range(K)]  # (n, t_obs)
         else:
-            self.belief = [AreaBelief(p.prior_a, p.prior_b, p.ci_window) for _ in range(K)]
+            self.belief = [AreaBelief(p.prior_a, p.prior_b, p.ci_window, p.forget) for _ in range(K)]
             self.T = None
             self.last_visits = None
             self.area_visits = None
@@ -251,9 +303,13 @@ class Robot:
 # one repetition
 
 
-def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robots: bool = False,
-            visit_log: list | None = None, nest_log: dict | None = None) -> RepRecord:
-    """Simulate one repetition tick by tick.
+def run_rep(p: Params, rng: np.random.Generator, *, world: World | None = None,
+            senses: Senses | None = None, samples: bool = False, robots: bool = False,
+            events: bool = False, visit_log: list | None = None,
+            nest_log: dict | None = None) -> RepRecord:
+    """Simulate one repetition tick by tick. ``rng`` drives the robots' decisions;
+    ``world`` and ``senses`` default to ones drawn from ``rng`` (:func:`run_batch` gives
+    each its own stream, as the engine does).
 
     Testing aids: ``visit_log``, when given, receives ``(robot, area, start, t_obs,
     n_events)`` for every completed visit; ``nest_log`` (a dict) gets lists ``"stays"``
@@ -274,7 +330,9 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
     R = p.record_every
     term = p.termination
 
-    rnd = _Randoms(rng, p.rates)
+    rnd = _Randoms(rng)
+    world = world if world is not None else World(p, [rng] * K)
+    senses = senses if senses is not None else Senses(p, rng)
     first = rng.integers(1, p.init_wait_max + 1, size=N).tolist()
     bots = [Robot(i, K, p, int(first[i]), baseline) for i in range(N)]
 
@@ -288,6 +346,8 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
 
     # run totals
     tot_events = 0
+    tot_exposed = 0
+    e_tick, e_area, e_watch = [], [], []
     sum_t_obs = 0.0
     n_t_obs = 0
     sum_t_diss = 0.0
@@ -473,25 +533,32 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                     if j != i:
                         h[j] = bots[j].bcast
 
-        ev = rnd.events(t)                                  # 5. hazard events
-        if ev is not None:
-            for k in range(K):
-                c = ev[k]
+        ev = world.events(t)                                # 5. hazard events
+        for k in range(K):
+            if ev[k] == 0 and senses.fa_rate == 0.0:
+                continue
+            watchers = [r for r in bots if r.state == MEASURING and r.target == k]
+            if events:
+                for _ in range(ev[k]):
+                    e_tick.append(t)
+                    e_area.append(k)
+                    e_watch.append(len(watchers))
+            for r in watchers:
+                tot_exposed += ev[k]
+                c = senses.perceived(ev[k])
                 if c:
-                    for r in bots:
-                        if r.state == MEASURING and r.target == k:
-                            prev = r.visit_events[-1][0] if r.visit_events else r.start
-                            first = not r.visit_events
-                            r.visit_events.append((t, c))
-                            r.events[k] += c
-                            tot_events += c
-                            if samples:
-                                for j in range(c):
-                                    s_robot.append(r.idx)
-                                    s_area.append(k)
-                                    s_tick.append(t)
-                                    s_x.append(float(t - prev if j == 0 else 0))
-                                    s_fa.append(first and j == 0)
+                    prev = r.visit_events[-1][0] if r.visit_events else r.start
+                    first = not r.visit_events
+                    r.visit_events.append((t, c))
+                    r.events[k] += c
+                    tot_events += c
+                    if samples:
+                        for j in range(c):
+                            s_robot.append(r.idx)
+                            s_area.append(k)
+                            s_tick.append(t)
+                            s_x.append(float(t - prev if j == 0 else 0))
+                            s_fa.append(first and j == 0)
 
         if changed:                                         # 6. termination check
             c = counts_now()
@@ -518,6 +585,7 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
         reason=int(reason),
         counts=np.asarray(final, dtype=np.int64),
         events_observed=int(tot_events),
+        events_exposed=int(tot_exposed),
         visits=np.asarray([sum(r.visits[k] for r in bots) for k in range(K)], dtype=np.int64),
         samples_per_area=np.asarray([sum(r.events[k] for r in bots) for k in range(K)], dtype=np.int64),
         all_decided_tick=int(all_decided_tick),
@@ -537,6 +605,9 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
             "x": np.asarray(s_x, dtype=np.float64),
             "from_arrival": np.asarray(s_fa, dtype=bool),
         }
+    if events:
+        rec.events = {"tick": np.asarray(e_tick, dtype=np.int64), "area": np.asarray(e_area, dtype=np.int64),
+                      "watchers": np.asarray(e_watch, dtype=np.int64)}
     if robots:
         if baseline:
             a = np.full((N, K), np.nan)
@@ -555,8 +626,13 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
 
 
 def run_batch(params: Params, *, reps: int, seed: int, point: int, first_rep: int,
-              samples: bool, robots: bool) -> list[RepRecord]:
-    """Run repetitions ``first_rep .. first_rep+reps-1``; repetition r draws everything
-    from ``seeding.rep_generator(seed, point, r)``."""
-    return [run_rep(params, rep_generator(seed, point, r), samples=samples, robots=robots)
+              samples: bool, robots: bool, events: bool = False) -> list[RepRecord]:
+    """Run repetitions ``first_rep .. first_rep+reps-1``. Repetition r's robots draw from
+    ``seeding.rep_generator(seed, point, r)``, its world from
+    ``seeding.world_generators(seed, r, K)`` (one per area, independent of the design
+    point) and its senses from ``seeding.sense_generator(seed, point, r)``."""
+    return [run_rep(params, rep_generator(seed, point, r),
+                    world=World(params, world_generators(seed, r, params.n_areas)),
+                    senses=Senses(params, sense_generator(seed, point, r)),
+                    samples=samples, robots=robots, events=events)
             for r in range(first_rep, first_rep + reps)]

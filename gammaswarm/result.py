@@ -20,11 +20,11 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .params import Params
+from .params import PARAMETERS, Params, correct_area_of
 
 REASONS = ("consensus", "opinion", "timeout")
 REASON_CODE = {name: i for i, name in enumerate(REASONS)}
-TABLES = ("runs", "timeseries", "samples", "robots")
+TABLES = ("runs", "timeseries", "samples", "robots", "events")
 
 
 class OutputError(OSError):
@@ -38,7 +38,7 @@ class RepRecord:
     end_tick: int
     reason: int                    # index into REASONS
     counts: np.ndarray             # [K+1] robots per opinion at the end; counts[K] = undecided
-    events_observed: int           # summed over robots
+    events_observed: int           # events perceived, summed over robots
     visits: np.ndarray             # [K] visits per area, summed over robots
     samples_per_area: np.ndarray   # [K] samples per area, summed over robots
     all_decided_tick: int          # first tick at which no robot was undecided, -1 if never
@@ -51,6 +51,8 @@ class RepRecord:
     ts_events: np.ndarray          # [T] events observed so far
     samples: dict | None = None    # robot, area, tick, x, from_arrival: arrays [S]
     robots: dict | None = None     # opinion [N], a, b, events, visits: [N, K]
+    events_exposed: int = -1       # real events robots were measuring during, summed over robots
+    events: dict | None = None     # world events: tick, area, watchers: arrays [E]
 
 
 def run_id(point: int, rep: int) -> str:
@@ -58,23 +60,37 @@ def run_id(point: int, rep: int) -> str:
 
 
 def param_columns(params: Params) -> dict:
-    """Parameter values as flat columns: lists become a JSON string plus one column each."""
+    """Parameter values as flat columns, by each parameter's ``shape`` (params.py): a
+    per-area vector is a JSON list plus one ``<column>_<k>`` column per area, a schedule
+    is a JSON list of rows."""
     cols = {}
     for name, value in params.to_dict().items():
-        if name == "rates":
-            cols["rates"] = json.dumps(list(value))
-            for k, r in enumerate(value):
-                cols[f"rate_{k}"] = r
+        meta = PARAMETERS[name].metadata
+        if meta["shape"] == "per_area":
+            cols[name] = json.dumps(list(value))
+            for k, x in enumerate(value):
+                cols[f"{meta['column'] or name}_{k}"] = x
+        elif meta["shape"] == "schedule":
+            cols[name] = json.dumps(value)
         else:
             cols[name] = value
     cols["n_areas"] = params.n_areas
-    cols["correct_area"] = params.correct_area
     return cols
+
+
+def last_simulated_tick(params: Params, end_tick: int, reason: str) -> int:
+    """The last tick a run simulated: its end tick, or max_ticks - 1 after a timeout."""
+    return params.max_ticks - 1 if reason == "timeout" else end_tick
+
+
+def last_change_tick(params: Params, tick: int) -> int | None:
+    """Tick of the last rate change that took effect by ``tick``, None if none did."""
+    ticks = [row[0] for row in params.rate_changes if row[0] <= tick]
+    return ticks[-1] if ticks else None
 
 
 def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     K, N = params.n_areas, params.n_robots
-    correct = params.correct_area
     rows = []
     base = param_columns(params)
     for i, r in enumerate(recs):
@@ -83,11 +99,18 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
         row.update(base)
         row["end_tick"] = int(r.end_tick)
         row["reason"] = REASONS[r.reason]
+        # the answer is the safest area under the rates in force at the run's end
+        last = last_simulated_tick(params, row["end_tick"], row["reason"])
+        correct = correct_area_of(params.rates_at(last))
+        row["correct_area"] = correct
+        row["correct_area_initial"] = params.correct_area
+        row["last_change_tick"] = last_change_tick(params, last)
         row["accuracy"] = float(r.counts[correct]) / N if correct >= 0 else float("nan")
         row["frac_undecided"] = float(r.counts[K]) / N
         for k in range(K):
             row[f"frac_{k}"] = float(r.counts[k]) / N
         row["events_observed"] = int(r.events_observed)
+        row["events_exposed"] = int(r.events_exposed)
         for k in range(K):
             row[f"visits_{k}"] = int(r.visits[k])
         for k in range(K):
@@ -98,6 +121,7 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
         rows.append(row)
     df = pd.DataFrame(rows)
     df["all_decided_tick"] = df["all_decided_tick"].astype("Int64")
+    df["last_change_tick"] = df["last_change_tick"].astype("Int64")
     return df
 
 
@@ -131,6 +155,13 @@ def _samples_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.Data
     return _stack(point, first_rep, [len(r.samples["tick"]) for r in recs], columns)
 
 
+def _events_table(point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    columns = {name: ([r.events[name] for r in recs], np.int64) for name in ("tick", "area", "watchers")}
+    df = _stack(point, first_rep, [len(r.events["tick"]) for r in recs], columns)
+    df.insert(3, "seed", np.full(len(df), seed, dtype=np.int64))
+    return df
+
+
 def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     K, N = params.n_areas, params.n_robots
     columns = {"robot": ([np.arange(N)] * len(recs), np.int64),
@@ -151,6 +182,7 @@ class Result:
     timeseries: pd.DataFrame
     samples: pd.DataFrame | None = None
     robots: pd.DataFrame | None = None
+    events: pd.DataFrame | None = None
     meta: dict = field(default_factory=dict)
 
     @classmethod
@@ -164,7 +196,8 @@ class Result:
         if all("state_changes" in r.meta for r in parts):
             meta["state_changes"] = sum(r.meta["state_changes"] for r in parts)
         return cls(params=parts[0].params, runs=cat("runs"), timeseries=cat("timeseries"),
-                   samples=cat("samples"), robots=cat("robots"), meta=parts[0].meta | meta)
+                   samples=cat("samples"), robots=cat("robots"), events=cat("events"),
+                   meta=parts[0].meta | meta)
 
     def tables(self) -> dict[str, pd.DataFrame]:
         return {name: getattr(self, name) for name in TABLES if getattr(self, name) is not None}
@@ -231,4 +264,6 @@ def build_result(params: Params, recs: list[RepRecord], *, point: int = 0, seed:
     ts = _timeseries_table(params, point, first_rep, recs)
     samples = _samples_table(point, first_rep, recs) if recs and recs[0].samples is not None else None
     robots = _robots_table(params, point, first_rep, recs) if recs and recs[0].robots is not None else None
-    return Result(params=params, runs=runs, timeseries=ts, samples=samples, robots=robots, meta=meta or {})
+    events = _events_table(point, seed, first_rep, recs) if recs and recs[0].events is not None else None
+    return Result(params=params, runs=runs, timeseries=ts, samples=samples, robots=robots, events=events,
+                  meta=meta or {})

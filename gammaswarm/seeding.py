@@ -28,3 +28,56 @@ def rep_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
 def rep_generator(seed: int, point: int, rep: int) -> np.random.Generator:
     """A NumPy Generator for one repetition (used by the reference twin)."""
     return np.random.default_rng(rep_seed_sequence(seed, point, rep))
+
+
+# ----- the world's streams and the robots' sensing stream --------------------------------
+#
+# The hazard world of repetition r depends on (seed, r) alone, never on the design point:
+# with one seed every algorithm and every design point with the same world parameters
+# face the same hazard history (common random numbers, for paired comparisons). Each area
+# has its own stream, so changing one area's rate leaves the other areas' histories alone.
+# Keys of length 3 never equal a robot key (point, rep); the tags keep purposes apart.
+
+WORLD_TAG = 0x776F726C64   # "world"
+SENSE_TAG = 0x73656E7365   # "sense": detection misses and false alarms of the robots
+
+
+def world_seed_sequence(seed: int, rep: int, area: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence(int(seed), spawn_key=(WORLD_TAG, int(rep), int(area)))
+
+
+def sense_seed_sequence(seed: int, point: int, rep: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence(int(seed), spawn_key=(int(point), int(rep), SENSE_TAG))
+
+
+def _xoshiro(ss: np.random.SeedSequence) -> np.ndarray:
+    s = ss.generate_state(4, np.uint64)
+    if not s.any():  # xoshiro's one forbidden state
+        s[0] = 1
+    return s
+
+
+def world_states(seed: int, first_rep: int, reps: int, n_areas: int) -> np.ndarray:
+    """xoshiro256** states of every area's hazard stream, shape [reps, K, 4] uint64."""
+    out = np.empty((reps, n_areas, 4), dtype=np.uint64)
+    for i in range(reps):
+        for k in range(n_areas):
+            out[i, k] = _xoshiro(world_seed_sequence(seed, first_rep + i, k))
+    return out
+
+
+def sense_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
+    """xoshiro256** states of the robots' sensing streams, shape [reps, 4] uint64."""
+    out = np.empty((reps, 4), dtype=np.uint64)
+    for i in range(reps):
+        out[i] = _xoshiro(sense_seed_sequence(seed, point, first_rep + i))
+    return out
+
+
+def world_generators(seed: int, rep: int, n_areas: int) -> list:
+    """One NumPy Generator per area's hazard stream (used by the reference twin)."""
+    return [np.random.default_rng(world_seed_sequence(seed, rep, k)) for k in range(n_areas)]
+
+
+def sense_generator(seed: int, point: int, rep: int) -> np.random.Generator:
+    return np.random.default_rng(sense_seed_sequence(seed, point, rep))

@@ -39,12 +39,13 @@ def expected_columns(K: int) -> dict[str, list[str]]:
     ids = ["run_id", "point", "rep"]
     return {
         "runs": ids + ["seed"] + params + ["end_tick", "reason", "accuracy", "frac_undecided"]
-        + per_k("frac") + ["events_observed"] + per_k("visits") + per_k("samples")
-        + ["all_decided_tick", "mean_t_obs", "mean_t_diss"],
+        + per_k("frac") + ["events_observed", "events_exposed"] + per_k("visits") + per_k("samples")
+        + ["all_decided_tick", "mean_t_obs", "mean_t_diss", "correct_area_initial", "last_change_tick"],
         "timeseries": ids + ["tick", "n_undecided"] + per_k("n") + ["events"],
         "samples": ids + ["robot", "area", "tick", "x", "from_arrival"],
         "robots": ids + ["robot", "opinion"] + [f"{n}_{k}" for n in ("a", "b", "events", "visits")
                                                 for k in range(K)],
+        "events": ids + ["seed", "tick", "area", "watchers"],
     }
 
 
@@ -55,7 +56,7 @@ def check_result(res, p, engine: str):
         t = getattr(res, name)
         assert t is not None, name
         assert sorted(t.columns) == sorted(want), (name, set(t.columns) ^ set(want))
-    runs, ts, s, rob = res.runs, res.timeseries, res.samples, res.robots
+    runs, ts, s, rob, ev = res.runs, res.timeseries, res.samples, res.robots, res.events
     assert res.meta["engine"] == engine and res.meta["wall_s"] >= 0
     # runs
     assert len(runs) == REPS and runs.rep.tolist() == list(range(REPS))
@@ -71,6 +72,9 @@ def check_result(res, p, engine: str):
     assert ((fr >= 0) & (fr <= 1)).all().all() and np.allclose(fr.sum(axis=1), 1)
     assert np.allclose(runs.accuracy, runs[f"frac_{p.correct_area}"])
     assert (runs.events_observed == runs[[f"samples_{k}" for k in range(K)]].sum(axis=1)).all()
+    # perfect sensing: robots perceive exactly the real events they are exposed to
+    assert (runs.events_exposed == runs.events_observed).all()
+    assert (runs.correct_area_initial == p.correct_area).all() and runs.last_change_tick.isna().all()
     assert (runs[[f"visits_{k}" for k in range(K)]] >= 0).all().all()
     assert (runs[[f"visits_{k}" for k in range(K)]].sum(axis=1) > 0).all()
     assert str(runs.all_decided_tick.dtype) == "Int64"
@@ -93,6 +97,12 @@ def check_result(res, p, engine: str):
     assert s.robot.between(0, N - 1).all() and s.area.between(0, K - 1).all()
     assert (s.x >= 0).all() and s.from_arrival.dtype == bool
     assert pd.api.types.is_integer_dtype(s.tick) and pd.api.types.is_float_dtype(s.x)
+    # world events: every event of every area up to the end, with its watchers
+    assert ev.area.between(0, K - 1).all() and (ev.watchers.between(0, N)).all()
+    for rep, g in ev.groupby("rep"):
+        assert g.tick.is_monotonic_increasing and g.tick.iloc[-1] <= runs.end_tick[rep]
+        assert g.watchers.sum() == runs.events_exposed[rep]
+    assert set(ev.rep) == set(runs.rep) and (ev.seed == 1).all()
     # robots
     assert len(rob) == REPS * N and rob.opinion.between(-1, K - 1).all()
     for k in range(K):
@@ -108,7 +118,7 @@ def check_result(res, p, engine: str):
 @pytest.mark.parametrize("engine", ["fast", "reference"])
 def test_algorithm_contract(engine, algorithm, K):
     p = small_params(algorithm, K)
-    res = gs.simulate(p, reps=REPS, seed=1, engine=engine, samples=True, robots=True)
+    res = gs.simulate(p, reps=REPS, seed=1, engine=engine, samples=True, robots=True, events=True)
     check_result(res, p, engine)
 
 
@@ -119,9 +129,9 @@ def test_every_algorithm_has_a_twin():
 def test_engines_give_the_same_columns_and_dtypes():
     for algorithm in ALGORITHMS:
         p = small_params(algorithm, 2)
-        a = gs.simulate(p, reps=2, seed=1, engine="fast", samples=True, robots=True)
-        b = gs.simulate(p, reps=2, seed=1, engine="reference", samples=True, robots=True)
-        for name in ("runs", "timeseries", "samples", "robots"):
+        a = gs.simulate(p, reps=2, seed=1, engine="fast", samples=True, robots=True, events=True)
+        b = gs.simulate(p, reps=2, seed=1, engine="reference", samples=True, robots=True, events=True)
+        for name in ("runs", "timeseries", "samples", "robots", "events"):
             ta, tb = getattr(a, name), getattr(b, name)
             assert list(ta.columns) == list(tb.columns), (algorithm, name)
             assert ta.dtypes.to_dict() == tb.dtypes.to_dict(), (algorithm, name)

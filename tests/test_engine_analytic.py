@@ -206,14 +206,14 @@ def test_warmup_goes_to_the_area_with_fewest_own_samples(warmup):
 
 
 Ring = namedtuple("Ring", ["ring_len", "ring_head", "ring_dn", "ring_dx"])
-RingKp = namedtuple("RingKp", ["ci_window", "prior_a", "prior_b"])
+RingKp = namedtuple("RingKp", ["ci_window", "prior_a", "prior_b", "forget"])
 
 
-def _ring(W, prior_a, prior_b):
+def _ring(W, prior_a, prior_b, forget=0.0):
     w = max(W, 1)
     st = Ring(np.zeros((1, 1, 1), np.int64), np.zeros((1, 1, 1), np.int64),
               np.zeros((1, 1, 1, w)), np.zeros((1, 1, 1, w)))
-    return st, RingKp(W, float(prior_a), float(prior_b))
+    return st, RingKp(W, float(prior_a), float(prior_b), float(forget))
 
 
 def test_add_to_window_add_then_evict_and_floors():
@@ -371,7 +371,9 @@ def test_equal_rates_dmmd_favours_no_area(K):
     f = d[[f"frac_{k}" for k in range(K)]].to_numpy()
     uniq = ((f == f.max(axis=1, keepdims=True)).sum(axis=1) == 1) & (f.max(axis=1) > 0)
     counts = np.bincount(f[uniq].argmax(axis=1), minlength=K)
-    assert uniq.sum() > 50 and stats.chisquare(counts).pvalue > P_MIN, counts
+    # ~40 of 2400 runs (1.7%) end with a unique opinion majority at K = 3 (seeds 8, 9 of
+    # the pre-world engine: 52, 38); 20 is more than 3 sd below that
+    assert uniq.sum() > (50 if K == 2 else 20) and stats.chisquare(counts).pvalue > P_MIN, counts
     # visits differences are symmetric about 0 (Wilcoxon signed-rank, per run)
     diff = v[:, 0] - v[:, K - 1]
     assert stats.wilcoxon(diff[diff != 0]).pvalue > P_MIN

@@ -19,9 +19,10 @@ from pathlib import Path
 
 from ..params import Params
 from ..result import RepRecord
-from ..seeding import rep_states
+from ..seeding import rep_states, sense_states, world_states
 from ..system import usable_cores
-from .layout import allocate_output, allocate_state, kernel_params, sample_capacity_guess
+from .layout import (allocate_output, allocate_state, event_capacity_guess, kernel_params,
+                     sample_capacity_guess)
 from .quantile import tables
 
 __all__ = ["run_batch"]
@@ -78,9 +79,11 @@ def default_threads() -> int:
     return usable_cores()
 
 
-def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: int | None = None):
-    st = allocate_state(p, reps, states)
-    out = allocate_output(p, reps, capacity)
+def _run(p: Params, kp, streams, capacity: int, event_capacity: int, threads: int | None = None):
+    """Run one batch. ``streams`` = (robot [R, 4], world [R, K, 4], sensing [R, 4]) states."""
+    reps = streams[0].shape[0]
+    st = allocate_state(p, reps, *streams)
+    out = allocate_output(p, reps, capacity, event_capacity)
     from .kernel import run_reps
 
     tab = tables(p.ci_level)
@@ -97,24 +100,28 @@ def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: i
 
 
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
-              samples: bool = False, robots: bool = False) -> list[RepRecord]:
-    kp = kernel_params(p, rec_samples=samples)
-    states = rep_states(seed, point, first_rep, reps)
+              samples: bool = False, robots: bool = False, events: bool = False) -> list[RepRecord]:
+    kp = kernel_params(p, rec_samples=samples, rec_events=events)
+    streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas),
+               sense_states(seed, point, first_rep, reps))
     capacity = sample_capacity_guess(p) if samples else 0
-    st, out = _run(p, kp, reps, states, capacity)
-    if samples:
-        over = np.flatnonzero(out.s_len > capacity)
-        if over.size:  # rerun those repetitions from their seeds with enough room
-            _, out2 = _run(p, kp, over.size, states[over], int(out.s_len[over].max()))
-            extra = {j: (out2, m) for m, j in enumerate(over)}
-        else:
-            extra = {}
+    e_capacity = event_capacity_guess(p) if events else 0
+    st, out = _run(p, kp, streams, capacity, e_capacity)
+    # repetitions whose samples or events overflowed the guess are rerun from their seeds
+    # with enough room (a repetition's result does not depend on its batch)
+    over = np.flatnonzero((out.s_len > capacity) | (out.e_len > e_capacity))
+    extra = {}
+    if over.size:
+        _, out2 = _run(p, kp, tuple(s[over] for s in streams), max(capacity, int(out.s_len[over].max())),
+                       max(e_capacity, int(out.e_len[over].max())))
+        extra = {j: (out2, m) for m, j in enumerate(over)}
     recs = []
     for r in range(reps):
         n = int(out.ts_len[r])
         rec = RepRecord(
             end_tick=int(out.end_tick[r]), reason=int(out.reason[r]),
             counts=st.cnt[r].copy(), events_observed=int(out.events_observed[r]),
+            events_exposed=int(out.events_exposed[r]),
             visits=st.visits[r].sum(axis=0), samples_per_area=out.samples_area[r].copy(),
             all_decided_tick=int(out.all_decided_tick[r]),
             sum_t_obs=float(out.sum_t_obs[r]), n_t_obs=int(out.n_t_obs[r]),
@@ -123,12 +130,16 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             ts_events=out.ts_events[r, :n].copy(),
         )
         rec.n_changes = int(out.n_changes[r])
+        o, m = extra.get(r, (out, r))
         if samples:
-            o, m = extra.get(r, (out, r))
             s = int(o.s_len[m])
             rec.samples = {"robot": o.s_robot[m, :s].copy(), "area": o.s_area[m, :s].copy(),
                            "tick": o.s_tick[m, :s].copy(), "x": o.s_x[m, :s].copy(),
                            "from_arrival": o.s_from[m, :s].copy()}
+        if events:
+            e = int(o.e_len[m])
+            rec.events = {"tick": o.e_tick[m, :e].copy(), "area": o.e_area[m, :e].copy(),
+                          "watchers": o.e_watch[m, :e].copy()}
         if robots:
             rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
                           "events": st.own_samples[r].copy(), "visits": st.visits[r].copy()}

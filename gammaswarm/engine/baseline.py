@@ -52,7 +52,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
     K = kp.n_areas
     k = st.target[r, i]
     n = st.visit_n[r, i]
-    end_visit(st, r, i, k)
+    end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
     timer = st.base_timer[r, i]
     if n > 1:

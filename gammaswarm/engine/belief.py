@@ -29,8 +29,12 @@ def reset_to_prior(st, r, i, tab, kp):
 def add_to_window(st, r, i, k, a, b, dn, dx, kp):
     """Add one sample (or one exposure visit) contributing (dn, dx) to (a, b).
 
-    The sample enters first; if the ring was full, the oldest leaves the belief, with
-    floors at the prior. Returns the new (a, b)."""
+    With ``forget`` > 0 the belief first decays towards the prior (an extension, not the
+    paper). The sample enters first; if the ring was full, the oldest leaves the belief,
+    with floors at the prior. Returns the new (a, b)."""
+    if kp.forget > 0.0:
+        a = kp.prior_a + (1.0 - kp.forget) * (a - kp.prior_a)
+        b = kp.prior_b + (1.0 - kp.forget) * (b - kp.prior_b)
     a += dn
     b += dx
     w = kp.ci_window

@@ -12,7 +12,8 @@ from .belief import (add_to_window, ceil_ticks, opinion_of, refresh_interval, se
                      widest_interval)
 from .choice import argmax_random, argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
-from .measuring import INTERARRIVAL, end_visit, start_visit
+from .measuring import end_visit, start_visit
+from .sensing import INTERARRIVAL
 from .rng import randint, uniform
 
 
@@ -84,7 +85,7 @@ def arrive(st, out, r, i, t, kp, tab):
 def end_measuring(st, out, r, i, t, kp, tab):
     """End of Measuring: apply the visit's samples to the belief and recompute the opinion."""
     k = st.target[r, i]
-    end_visit(st, r, i, k)
+    end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
     if kp.estimator == INTERARRIVAL:
         updated = st.visit_n[r, i] > 0

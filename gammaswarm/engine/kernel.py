@@ -1,20 +1,23 @@
 """The run loop: advance a repetition from one state change to the next.
 
-The next change is the earlier of the heap's top timer and the next hazard event in a
-watched area (at equal ticks, timers first; docs/model.md, "Order within a tick"). A
+The next change is the earliest of the heap's top timer, the world's next hazard event
+(engine/world.py, every area, watched or not) and the next false alarm (sensing.py); at
+equal ticks timers come first, then real events, then false alarms (docs/model.md, "Order
+within a tick"). A
 10^7-tick run has ~10^5 changes, so cost scales with changes, never with ticks.
-Repetitions are independent and run in parallel (``prange``), each with its own
-random stream and its own slice of every buffer.
+Repetitions are independent and run in parallel (threads over the nogil loop), each with
+its own random streams and its own slice of every buffer.
 """
 
 from .jit import loop, step
 
-from . import baseline, dmmd, events
+from . import baseline, dmmd, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
 from .heap import build as build_heap
-from .measuring import deliver_event
 from .nest import flush_pending
-from .recording import TIMEOUT, terminated, write_row
+from .recording import TIMEOUT, log_event, terminated, write_row
+
+FALSE_ALARM = -2   # "area" of a false alarm in the run loop
 
 
 @step
@@ -52,6 +55,8 @@ def run_rep(r, kp, tab, st, out):
         else:
             h[i] = dmmd.start(st, out, r, i, kp, tab)
     build_heap(h)
+    world.init(st, r, kp)
+    st.fa_tick[r] = world.NO_EVENT
     rec = kp.record_every
     next_row = 0
     t_cur = 0
@@ -61,7 +66,9 @@ def run_rep(r, kp, tab, st, out):
     while True:
         key = h[0]
         t = key_tick(key, B)
-        te, ke = events.next_event(st, r, K)
+        te, ke = world.next_event(st, r, kp)
+        if kp.false_alarm_rate > 0.0 and st.fa_tick[r] < te:
+            te, ke = st.fa_tick[r], FALSE_ALARM
         is_event = te < t
         if is_event:
             t = te
@@ -85,8 +92,13 @@ def run_rep(r, kp, tab, st, out):
                                     or key_phase(key, B) != RETURNING):
             flush_pending(st, r, K)
         if is_event:
-            deliver_event(st, out, r, ke, t, kp)
-            events.advance(st, r, ke, kp)
+            if ke == FALSE_ALARM:
+                sensing.false_alarm(st, out, r, t, kp)
+                continue
+            if kp.rec_events:
+                log_event(st, out, r, ke, t)
+            sensing.deliver_event(st, out, r, ke, t, kp)
+            world.advance(st, r, ke, kp)
             continue
         i = key_robot(key, B)
         new_key, ch = _transition(st, out, r, i, key_phase(key, B), t, kp, tab, tally)

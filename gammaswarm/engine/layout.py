@@ -8,6 +8,7 @@ W = ring-buffer length, T = timeseries rows, S = sample capacity.
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 
 import numpy as np
@@ -18,15 +19,21 @@ CONTROLLERS = {"baseline": 0, "dmmd": 1}
 ESTIMATORS = {"interarrival": 0, "exposure": 1}
 TERMINATIONS = {"consensus": 0, "opinion": 1, "none": 2}
 DISS_WIDTHS = {"max": 0, "opinion": 1}
-EVENT_PROCESSES = {"poisson": 0}
+HAZARDS = {"poisson": 0, "weibull": 1}   # engine/world.py POISSON, WEIBULL
 
 KernelParams = namedtuple("KernelParams", [
     "controller",      # CONTROLLERS
     "sharing",         # bool: dmmd_sharing belief averaging
     "n_robots", "n_areas",
     "robot_bits",      # bits of a robot index in a timer key (heap.py)
-    "rates",           # [K] events per tick
-    "event_process",   # EVENT_PROCESSES
+    "rates",           # [K] events per tick from tick 0
+    "hazard",          # HAZARDS
+    "inv_shape",       # 1 / weibull_shape
+    "gamma_factor",    # Gamma(1 + 1/weibull_shape): Weibull scale = 1 / (rate * gamma_factor)
+    "change_ticks",    # [C] int64 ticks of rate_changes (C may be 0)
+    "change_rates",    # [C, K] rates from each change tick on
+    "detect_prob", "false_alarm_rate",  # sensing.py
+    "forget",          # belief decay towards the prior before each sample (belief.py)
     "init_wait_max", "travel_ticks",
     "prior_a", "prior_b",
     "estimator",       # ESTIMATORS
@@ -41,6 +48,7 @@ KernelParams = namedtuple("KernelParams", [
     "max_stay",        # longest possible nest stay (bounds the duplicate-ballot scan)
     "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
     "rec_samples",     # bool
+    "rec_events",      # bool: log every world event (events table)
 ])
 
 State = namedtuple("State", [
@@ -69,9 +77,16 @@ State = namedtuple("State", [
     "aring_len", "aring_head",   # int64 [R, N, K]
     # ring buffers [R, N, K, W]
     "ring_dn", "ring_dx",        # float64 what each buffered sample added to (a, b)
+    # the world, per area [R, K] (world.py)
+    "ev_time",      # float64 next event time (continuous, real ticks)
+    "ev_tick",      # int64 floor(ev_time), world.NO_EVENT when past any horizon
+    "w_rate",       # float64 rate in force
+    "w_rng",        # uint64 [R, K, 4] each area's own hazard stream
+    "w_seg",        # int64 [R] next rate_changes row to apply
+    # sensing (sensing.py)
+    "s_rng",        # uint64 [R, 4] detection misses and false alarms
+    "fa_time", "fa_tick",  # [R] next false alarm (continuous / tick)
     # per area [R, K]
-    "ev_time",      # float64 next event time (continuous)
-    "ev_tick",      # int64 floor(ev_time)
     "n_meas",       # int64 robots measuring there
     "meas_list",    # int64 [R, K, N] those robots
     "occ",          # int64 nesting robots per broadcast opinion
@@ -87,15 +102,16 @@ State = namedtuple("State", [
 ])
 
 Output = namedtuple("Output", [
-    "end_tick", "reason", "events_observed", "all_decided_tick",   # [R]
+    "end_tick", "reason", "events_observed", "events_exposed", "all_decided_tick",   # [R]
     "sum_t_obs", "n_t_obs", "sum_t_diss", "n_t_diss", "n_changes",  # [R]
     "samples_area",                  # [R, K]
     "ts_tick", "ts_counts", "ts_events", "ts_len",  # [R, T], [R, T, K+1], [R, T], [R]
     "s_robot", "s_area", "s_tick", "s_x", "s_from", "s_len",  # [R, S] ..., [R]
+    "e_tick", "e_area", "e_watch", "e_len",  # world events [R, E] ..., [R]
 ])
 
 
-def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
+def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False) -> KernelParams:
     from ..algorithms import get_algorithm
 
     alg = get_algorithm(p.algorithm)
@@ -108,7 +124,13 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
     return KernelParams(
         controller=CONTROLLERS[alg.controller], sharing=alg.sharing,
         n_robots=p.n_robots, n_areas=p.n_areas, robot_bits=robot_bits,
-        rates=np.asarray(p.rates, dtype=np.float64), event_process=EVENT_PROCESSES["poisson"],
+        rates=np.asarray(p.rates, dtype=np.float64), hazard=HAZARDS[p.hazard],
+        inv_shape=1.0 / p.weibull_shape, gamma_factor=math.gamma(1.0 + 1.0 / p.weibull_shape),
+        change_ticks=np.array([row[0] for row in p.rate_changes], dtype=np.int64),
+        change_rates=np.array([row[1:] for row in p.rate_changes], dtype=np.float64).reshape(
+            len(p.rate_changes), p.n_areas),
+        detect_prob=float(p.detect_prob), false_alarm_rate=float(p.false_alarm_rate),
+        forget=float(p.forget),
         init_wait_max=p.init_wait_max, travel_ticks=p.travel_ticks,
         prior_a=float(p.prior_a), prior_b=float(p.prior_b), estimator=ESTIMATORS[p.estimator],
         ci_window=p.ci_window, p_hi=(1 + p.ci_level) / 2, p_lo=(1 - p.ci_level) / 2,
@@ -121,11 +143,12 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
         base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
         termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
         record_every=p.record_every, max_stay=max_stay, tick_cap=tick_cap,
-        rec_samples=bool(rec_samples),
+        rec_samples=bool(rec_samples), rec_events=bool(rec_events),
     )
 
 
-def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
+def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: np.ndarray,
+                   sense_states: np.ndarray) -> State:
     R, N, K = reps, p.n_robots, p.n_areas
     W = max(p.ci_window, 1)
     Wb = p.base_window
@@ -147,7 +170,11 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
         aring_n=z(R, N, K, Wb), aring_ticks=z(R, N, K, Wb), aring_len=z(R, N, K),
         aring_head=z(R, N, K),
         ring_dn=z(R, N, K, W, dtype=f64), ring_dx=z(R, N, K, W, dtype=f64),
-        ev_time=z(R, K, dtype=f64), ev_tick=z(R, K), n_meas=z(R, K), meas_list=z(R, K, N),
+        ev_time=z(R, K, dtype=f64), ev_tick=z(R, K), w_rate=z(R, K, dtype=f64),
+        w_rng=np.array(world_states, dtype=np.uint64, order="C", copy=True), w_seg=z(R),
+        s_rng=np.array(sense_states, dtype=np.uint64, order="C", copy=True),
+        fa_time=z(R, dtype=f64), fa_tick=z(R),
+        n_meas=z(R, K), meas_list=z(R, K, N),
         occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
         pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
@@ -159,13 +186,15 @@ def timeseries_rows(p: Params) -> int:
     return p.max_ticks // p.record_every + 2
 
 
-def allocate_output(p: Params, reps: int, sample_capacity: int) -> Output:
+def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: int = 0) -> Output:
     R, K = reps, p.n_areas
     T = timeseries_rows(p)
     S = sample_capacity
+    E = event_capacity
     i64, f64 = np.int64, np.float64
     return Output(
         end_tick=np.zeros(R, i64), reason=np.zeros(R, i64), events_observed=np.zeros(R, i64),
+        events_exposed=np.zeros(R, i64),
         all_decided_tick=np.full(R, -1, i64), sum_t_obs=np.zeros(R, f64), n_t_obs=np.zeros(R, i64),
         sum_t_diss=np.zeros(R, f64), n_t_diss=np.zeros(R, i64), n_changes=np.zeros(R, i64),
         samples_area=np.zeros((R, K), i64),
@@ -173,11 +202,24 @@ def allocate_output(p: Params, reps: int, sample_capacity: int) -> Output:
         ts_events=np.zeros((R, T), i64), ts_len=np.zeros(R, i64),
         s_robot=np.zeros((R, S), i64), s_area=np.zeros((R, S), i64), s_tick=np.zeros((R, S), i64),
         s_x=np.zeros((R, S), f64), s_from=np.zeros((R, S), np.bool_), s_len=np.zeros(R, i64),
+        e_tick=np.zeros((R, E), i64), e_area=np.zeros((R, E), i64), e_watch=np.zeros((R, E), i64),
+        e_len=np.zeros(R, i64),
     )
+
+
+def _top_rate(p: Params) -> float:
+    return max([max(p.rates)] + [max(row[1:]) for row in p.rate_changes])
 
 
 def sample_capacity_guess(p: Params) -> int:
     """Samples a run is likely to take; a repetition that takes more is rerun with room."""
     horizon = p.max_ticks
-    per_tick = p.n_robots * max(p.rates) * 0.5
+    per_tick = p.n_robots * (_top_rate(p) + p.false_alarm_rate) * 0.5
     return int(min(max(1024, 2 * per_tick * horizon), 5_000_000))
+
+
+def event_capacity_guess(p: Params) -> int:
+    """World events a run is likely to have (every area, watched or not); a repetition
+    with more is rerun with room."""
+    expected = _top_rate(p) * p.n_areas * p.max_ticks
+    return int(min(max(1024, 1.5 * expected + 64), 5_000_000))

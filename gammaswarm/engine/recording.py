@@ -30,3 +30,14 @@ def terminated(st, r, kp):
         if st.cnt[r, K] == 0:
             return OPINION
     return -1
+
+
+@step
+def log_event(st, out, r, k, tick):
+    """Append a world event (tick, area, robots measuring there) to the events table."""
+    e = out.e_len[r]
+    if e < out.e_tick.shape[1]:
+        out.e_tick[r, e] = tick
+        out.e_area[r, e] = k
+        out.e_watch[r, e] = st.n_meas[r, k]
+    out.e_len[r] = e + 1

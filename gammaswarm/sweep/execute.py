@@ -65,7 +65,8 @@ def run_task(inp: TaskInput) -> TaskOutput:
     t0 = time.perf_counter()
     t = inp.task
     res = simulate(inp.params, reps=t.reps, seed=inp.seed, point=t.point, first_rep=t.first_rep,
-                   samples="samples" in inp.record, robots="robots" in inp.record, engine=inp.engine)
+                   samples="samples" in inp.record, robots="robots" in inp.record,
+                   events="events" in inp.record, engine=inp.engine)
     tables = {"runs": conform_table(res.runs, inp.max_areas)}
     for name in inp.record:
         tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
