@@ -250,16 +250,27 @@ class Senses:
     """What a measuring robot perceives: each real event with probability ``detect_prob``,
     plus Poisson(``false_alarm_rate``) spurious events in every tick it measures."""
 
+    FA_BLOCK = 4096
+
     def __init__(self, p: Params, rng: np.random.Generator):
         self.rng = rng
         self.p_detect = p.detect_prob
         self.fa_rate = p.false_alarm_rate
+        self._fa: list = []
+
+    def false_alarms(self) -> int:
+        """Poisson(false_alarm_rate) spurious events of one robot in one tick (drawn in
+        blocks; every call still gets its own independent count)."""
+        if not self._fa:
+            self._fa = self.rng.poisson(self.fa_rate, self.FA_BLOCK).tolist()
+        return self._fa.pop()
 
     def perceived(self, real: int) -> int:
+        """Events one measuring robot perceives in a tick with ``real`` real events."""
         if self.p_detect < 1.0 and real:
             real = int(self.rng.binomial(real, self.p_detect))
         if self.fa_rate > 0.0:
-            real += int(self.rng.poisson(self.fa_rate))
+            real += self.false_alarms()
         return real
 
 

@@ -86,4 +86,27 @@ SCENARIOS: dict[str, dict] = {
     # the other to get 8 samples of each, where without warm-up it would go 50:50 (the
     # tests/test_agreement.py power check: dropping warm-up moves visits_1 by ~70%)
     "warmup_rare": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 100, 1 / 20]))),
+    # hazard worlds (gammaswarm/engine/world.py, sensing.py): non-exponential gaps
+    # (beta 0.5: bursty, CV 2.2; beta 2: regular, CV 0.52), rates that change (the swap
+    # comes after most runs would have converged, so runs go to the horizon), imperfect
+    # detection, false alarms at a quarter of the safe rate, and forgetting
+    "weibull_bursty": _s(algorithm="dmmd", **(_EASY | dict(hazard="weibull", weibull_shape=0.5))),
+    "weibull_regular": _s(algorithm="dmmd", **(_EASY | dict(hazard="weibull", weibull_shape=2.0))),
+    "weibull_baseline": _s(algorithm="baseline", **(_EASY | dict(hazard="weibull", weibull_shape=2.0)),
+                           **_BASE),
+    "rate_swap": _s(algorithm="dmmd", **(_EASY | dict(rate_changes=[[6000, 1 / 25, 1 / 50]],
+                                                       termination="none", max_ticks=15_000))),
+    "rate_changes": _s(algorithm="baseline", **(_EASY | dict(
+        rate_changes=[[2000, 1 / 25, 1 / 50], [4000, 1 / 100, 1 / 30], [7000, 1 / 50, 1 / 25]],
+        termination="none", max_ticks=10_000)), **_BASE),
+    "weibull_swap_forget": _s(algorithm="dmmd", **(_EASY | dict(
+        hazard="weibull", weibull_shape=2.0, rate_changes=[[6000, 1 / 25, 1 / 50]], forget=0.1,
+        ci_window=0, termination="none", max_ticks=15_000))),
+    "detect_half": _s(algorithm="dmmd", **(_EASY | dict(detect_prob=0.5))),
+    "false_alarms": _s(algorithm="dmmd_sharing", **(_EASY | dict(false_alarm_rate=1 / 200))),
+    "noisy_baseline": _s(algorithm="baseline", **(_EASY | dict(detect_prob=0.7, false_alarm_rate=1 / 300)),
+                         **_BASE),
+    "forget": _s(algorithm="dmmd", **(_EASY | dict(forget=0.05, ci_window=0))),
+    "forget_exposure": _s(algorithm="dmmd", **(_DIFF | dict(forget=0.02, estimator="exposure",
+                                                             ci_window=0))),
 }

@@ -31,9 +31,9 @@ with a test that is valid for that:
   data, where a naive pooled KS rejects a true null far too often.
 
 Significance level. All comparisons of this file form one family: ``N_COMPARISONS``
-tests (counted from the metric lists: 251 for the 23 scenarios), family-wise error rate
+tests (counted from the metric lists: 372 for the 34 scenarios), family-wise error rate
 FAMILY_ALPHA = 0.01 by Bonferroni, so each test rejects at
-``ALPHA = 0.01 / N_COMPARISONS`` (4.0e-5). A failure therefore means (with 99%
+``ALPHA = 0.01 / N_COMPARISONS`` (2.7e-5). A failure therefore means (with 99%
 confidence for the whole file) a real difference in distribution between the engine and
 the twin; the seeds are fixed, so a pass is reproducible. Heavy tails (end_tick of
 ci_window0, timeouts) do not bias KS, which is rank based; they only cost power.
@@ -51,6 +51,12 @@ near nominal (5.8% / 1.9%), which the F(q, G-1) reference keeps in check.
 0.05. So the chosen seeds are not on a fluke edge: the margin to ALPHA is ~100x.
 (An earlier exploration's KS p = 0.0003 on end_tick of ci_window0 at R = 100 is of the
 size expected once in ~200 tests; here that test gives p = 0.44, 0.48, 0.18.)
+
+Hazard-world scenarios (weibull_*, rate_*, detect_half, false_alarms, noisy_baseline,
+forget*): with the seeds used here their smallest p of 121 is 0.0011 (rate_swap
+events_observed); with the seed pairs 303/404 and 505/606 rate_swap gives 0.17 and 0.12,
+weibull_regular 0.29 and 0.14, so no scenario sits near ALPHA. ``events_exposed`` is
+compared where sensing is noisy (elsewhere it equals ``events_observed``).
 
 Power check (the issue: "the reference-twin tests would fail if the warm-up rule or the
 sliding window were dropped from the engine"), done once on a copy of the package
@@ -108,6 +114,8 @@ def metric_names(name: str) -> list[str]:
     if p.correct_area >= 0:
         m.append("accuracy")
     m.append("events_observed")
+    if p.detect_prob < 1 or p.false_alarm_rate > 0:     # else equal to events_observed
+        m.append("events_exposed")
     m += [f"visits_{k}" for k in range(K)]
     m.append("mean_t_obs")
     if p.algorithm != "baseline":
@@ -196,7 +204,7 @@ def pooled_cluster_p(xa, runa, xb, runb, bins: int = POOLED_BINS) -> float:
 
 def per_run(res, K: int) -> pd.DataFrame:
     d = res.runs.set_index("rep")
-    out = d[["end_tick", "accuracy", "events_observed", "mean_t_obs", "mean_t_diss"]
+    out = d[["end_tick", "accuracy", "events_observed", "events_exposed", "mean_t_obs", "mean_t_diss"]
             + [f"visits_{k}" for k in range(K)]].copy()
     mx = res.samples.groupby(["rep", "area"]).x.mean().unstack()
     for k in range(K):
@@ -242,7 +250,7 @@ def compare(name: str, seed_ref: int = SEED_REF, seed_fast: int = SEED_FAST) -> 
 # --------------------------------------------------------------------------- tests
 
 def test_family_size():
-    assert 150 < N_COMPARISONS < 400 and ALPHA == FAMILY_ALPHA / N_COMPARISONS
+    assert 150 < N_COMPARISONS < 1000 and ALPHA == FAMILY_ALPHA / N_COMPARISONS
 
 
 def test_pooled_test_holds_its_level_on_clustered_data():
