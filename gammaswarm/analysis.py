@@ -36,11 +36,12 @@ __all__ = [
     "parameter_columns", "varying_columns", "design_keys", "design_points", "summarize",
     "correct_fraction", "accuracy_over_time", "typical_run", "weibull_fit",
     "interarrival_fits", "WeibullFit", "rate_label", "rates_of", "setting_label", "algorithm_order",
-    "TABLES",
+    "paired_difference", "time_to_redecide", "TABLES",
 ]
 
-TABLES = ("runs", "timeseries", "samples", "robots")
-DERIVED = ("n_areas", "correct_area")  # functions of `rates`
+TABLES = ("runs", "timeseries", "samples", "robots", "events")
+# functions of `rates` (correct_area is not: with rate_changes it depends on when a run ended)
+DERIVED = ("n_areas", "correct_area_initial")
 # Parameters listed first are kept when several varying columns say the same thing
 # (algorithm=dmmd_high_prior also changes prior_b; env=easy also sets rates).
 _PRIORITY = ("algorithm", "env", "termination", "preset")
@@ -409,6 +410,87 @@ def accuracy_over_time(runs: pd.DataFrame, timeseries: pd.DataFrame,
     }).reset_index()
     out = out.merge(totals, on=by, how="left") if by else out.assign(total=len(sel))
     return out[[*keys, "running", "total", "mean", "q25", "median", "q75", "min", "max"]]
+
+
+def time_to_redecide(runs: pd.DataFrame, timeseries: pd.DataFrame, threshold: float = 0.9,
+                     sustained: bool = True) -> pd.DataFrame:
+    """After a world change, how long until the swarm holds the new answer.
+
+    Per run with a ``last_change_tick`` c (the last rate change in force by its end):
+    ``redecide_tick``, the first recorded tick t >= c at which at least ``threshold`` of the
+    robots hold the run's ``correct_area`` (the answer under the rates in force at the end)
+    and, when ``sustained``, keep holding it at every later recorded tick to the end; and
+    ``time_to_redecide = redecide_tick - c`` (NaN when it never happens). Resolution is the
+    timeseries' ``record_every``. Columns: ``run_id``, ``last_change_tick``,
+    ``redecide_tick``, ``time_to_redecide``, ``redecided`` (bool).
+    """
+    if "last_change_tick" not in runs.columns:
+        raise DatasetError("runs have no last_change_tick column (no rate_changes)")
+    changed = runs[runs["last_change_tick"].notna()]
+    frac = correct_fraction(changed, timeseries)
+    frac = frac.merge(changed[["run_id", "last_change_tick"]], on="run_id")
+    frac = frac[frac["tick"] >= frac["last_change_tick"].astype(float)]
+    rows = []
+    for run_id, d in frac.groupby("run_id", sort=False):
+        ok = (d["frac_correct"] >= threshold).to_numpy()
+        if sustained:  # ok from here to the end: a reversed running "all"
+            ok = np.logical_and.accumulate(ok[::-1])[::-1]
+        hit = np.flatnonzero(ok)
+        rows.append((run_id, int(d["tick"].to_numpy()[hit[0]]) if hit.size else None))
+    got = dict(rows)
+    out = changed[["run_id", "last_change_tick"]].copy()
+    out["redecide_tick"] = pd.array([got.get(r) for r in out["run_id"]], dtype="Int64")
+    out["time_to_redecide"] = (out["redecide_tick"] - out["last_change_tick"].astype("Int64")).astype("Float64")
+    out["redecided"] = out["redecide_tick"].notna().to_numpy()
+    return out.reset_index(drop=True)
+
+
+def paired_difference(runs: pd.DataFrame, metric: str, a: dict, b: dict,
+                      level: float = 0.95) -> dict:
+    """Mean difference of ``metric`` between two design points, pairing runs by ``rep``.
+
+    ``a`` and ``b`` select the two design points (``{"algorithm": "dmmd"}``; every key
+    must match). Runs with the same ``rep`` and seed face the same hazard world (the world
+    is seeded from (seed, rep) alone), so the difference of a pair removes the world's
+    share of the variance. Returns ``n`` (pairs), ``mean_a``, ``mean_b``, ``diff`` (mean of
+    a - b), its Student-t interval ``ci_lo``, ``ci_hi`` at ``level``, and for comparison
+    the unpaired (Welch) interval ``unpaired_lo``, ``unpaired_hi`` of the same runs;
+    ``width_ratio`` = paired width / unpaired width. Pairs with a missing value are
+    dropped.
+    """
+    from scipy import stats
+
+    def pick(sel: dict) -> pd.DataFrame:
+        mask = np.ones(len(runs), dtype=bool)
+        for k, v in sel.items():
+            if k not in runs.columns:
+                raise DatasetError(f"runs have no column {k!r}")
+            mask &= (runs[k] == v).to_numpy()
+        d = runs[mask]
+        if d.empty:
+            raise DatasetError(f"no runs match {sel}")
+        if d.duplicated(["seed", "rep"]).any():
+            raise DatasetError(f"{sel} selects more than one design point (a seed and rep occur twice); "
+                               f"add keys")
+        return d.set_index(["seed", "rep"])[metric].astype(float)
+
+    xa, xb = pick(a), pick(b)
+    both = pd.concat([xa.rename("a"), xb.rename("b")], axis=1, join="inner").dropna()
+    n = len(both)
+    if n < 2:
+        raise DatasetError(f"paired_difference needs at least 2 pairs of runs with the same seed and rep, got {n}")
+    d = (both["a"] - both["b"]).to_numpy()
+    t = stats.t.ppf(0.5 + level / 2, n - 1)
+    half = t * d.std(ddof=1) / math.sqrt(n)
+    va, vb = both["a"].var(ddof=1) / n, both["b"].var(ddof=1) / n
+    se_u = math.sqrt(va + vb)
+    dof = (va + vb) ** 2 / (va ** 2 / (n - 1) + vb ** 2 / (n - 1)) if se_u > 0 else n - 1
+    half_u = stats.t.ppf(0.5 + level / 2, dof) * se_u
+    diff = float(d.mean())
+    return {"metric": metric, "n": n, "mean_a": float(both["a"].mean()), "mean_b": float(both["b"].mean()),
+            "diff": diff, "ci_lo": float(diff - half), "ci_hi": float(diff + half),
+            "unpaired_lo": float(diff - half_u), "unpaired_hi": float(diff + half_u),
+            "width_ratio": float(half / half_u) if half_u > 0 else math.nan}
 
 
 # --- samples ---------------------------------------------------------------------------
