@@ -203,6 +203,30 @@ def evaluate_targets(results: dict) -> list[dict]:
     if _ok(c) and not c["cache_files"] and not quick:
         rows[-1]["status"] = "MISS (no cache files)"
         rows[-1]["facts"] += "; no .nbi/.nbc files were written, so nothing is reused"
+
+    # 7-9. before/after (benchmarks/revisions.py)
+    rv = M.get("revisions")
+    worst = None
+    if _ok(rv) and rv.get("ratio_vs_base"):
+        alg, worst = max(rv["ratio_vs_base"].items(), key=lambda kv: kv[1])
+        facts = (f"per state change, this tree / {rv['base_revision']}, alternating processes: "
+                 + ", ".join(f"{a} {r:.3g}x" for a, r in rv["ratio_vs_base"].items()) + f"; worst {alg}")
+    else:
+        facts = _why_not(rv) if not _ok(rv) else "no base revision measured"
+    row("switches_off", "paper's four algorithms, every extension off: cost per state change vs the "
+        "base revision", "<= 1.10x", worst, 1.10, "max", facts,
+        f"{worst:.3g}x" if worst is not None else None)
+    wb = rv["ratio_vs_dmmd"].get("dmmd weibull 2") if _ok(rv) else None
+    facts = (f"per state change vs the Poisson dmmd case of the same process: "
+             + ", ".join(f"{c} {r:.3g}x" for c, r in rv["ratio_vs_dmmd"].items()) if _ok(rv) else _why_not(rv))
+    row("weibull_cost", "Weibull world (beta 2) / Poisson world, cost per state change", "<= 1.5x",
+        wb, 1.5, "max", facts, f"{wb:.3g}x" if wb is not None else None)
+    cold = rv["cold_first_call_s"].get("head") if _ok(rv) and rv.get("base_revision") else None
+    facts = (f"first simulate of a fresh-cache process of this tree (base {rv['base_revision']}: "
+             f"{_s(rv['cold_first_call_s'].get('base'))}), under the load of the alternating runs"
+             if cold is not None else (_why_not(rv) if not _ok(rv) else "quick mode compiles nothing cold"))
+    row("first_run_30", "first run incl. compilation, every extension compiled in (fresh cache)", "< 30 s",
+        cold, 30.0, "max", facts, _s(cold) if cold is not None else None)
     return rows
 
 
@@ -260,8 +284,29 @@ def render_markdown(results: dict, png_name: str | None) -> str:
     out += _section_scaling(M.get("scaling"), png_name)
     out += _section_compile(M.get("compile"))
     out += _section_baselines(M.get("baselines"), M.get("batch"))
+    out += _section_revisions(M.get("revisions"))
     out += _section_method(results)
     return "\n".join(out).rstrip() + "\n"
+
+
+def _section_revisions(rv) -> list[str]:
+    out = ["## Before and after (`revisions`)", ""]
+    if not _ok(rv):
+        return out + [f"Not measured: {_why_not(rv)}.", ""]
+    base = rv.get("base_revision")
+    out += [f"Engine time per state change (ns), median of {rv['rounds']} alternating processes per tree, "
+            f"{rv['reps']} reps x {_e(rv['ticks'])} ticks, termination none, easy environment"
+            + (f"; base = `{base}` (before the hazard-world layer)" if base else "") + ".", ""]
+    head = rv["ns_per_change"]["head"]
+    basev = rv["ns_per_change"].get("base", {})
+    rows = []
+    for case, ns in head.items():
+        b = basev.get(case)
+        rel = (f"{ns / b:.3g}x base" if b else
+               f"{rv['ratio_vs_dmmd'][case]:.3g}x dmmd" if case in rv.get("ratio_vs_dmmd", {}) else "")
+        rows.append([case, f"{b:.3g}" if b else "", f"{ns:.3g}", rel])
+    out += [_table(["case", "base ns", "this tree ns", "ratio"], rows), ""]
+    return out
 
 
 def _load(x) -> str:

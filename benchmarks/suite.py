@@ -29,7 +29,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 from gammaswarm.params import ALGORITHM_NAMES as ALGORITHMS  # noqa: E402  (every registered one)
-MEASUREMENTS = ("batch", "paper", "scaling", "compile", "baselines")
+MEASUREMENTS = ("batch", "paper", "scaling", "compile", "baselines", "revisions")
 
 # SPEC.md section 6 anchors (seconds per 10^7 ticks), shown beside our own baselines.
 SPEC_ANCHORS = {"numpy_s_per_1e7_ticks_64x50": 600.0, "python_s_per_1e7_tick_run": 60.0}
@@ -57,6 +57,9 @@ SIZES: dict[str, dict[str, Any]] = {
         "baselines": {"repeats": 3, "numpy_reps": 64, "robots": 50, "numpy_ticks": 10**5,
                       "naive_ticks": 2 * 10**4, "python_ticks": 2 * 10**5, "horizon": 10**7,
                       "batch_reps": 64},
+        # before/after against benchmarks/revisions.BASE_REVISION, alternating processes
+        "revisions": {"with_base": True, "rounds": 3, "reps": 64, "ticks": 10**7, "repeats": 3,
+                      "timeout_s": 900},
     },
     "quick": {
         "batch": {"reps": 2, "ticks": 10**4, "repeats": 2, "budget_s": 5},
@@ -73,6 +76,9 @@ SIZES: dict[str, dict[str, Any]] = {
                     "fresh_cache": False, "budget_s": 60},
         "baselines": {"repeats": 1, "numpy_reps": 4, "robots": 10, "numpy_ticks": 2000,
                       "naive_ticks": 500, "python_ticks": 2000, "horizon": 10**7, "batch_reps": 64},
+        # quick: this tree only (a base tree would compile from scratch)
+        "revisions": {"with_base": False, "rounds": 1, "reps": 2, "ticks": 10**4, "repeats": 1,
+                      "timeout_s": 300},
     },
 }
 
@@ -587,8 +593,11 @@ def run_suite(cfg: Config, previous: dict | None = None) -> dict:
     results["started"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     ok, why = engine_status()
     results["engine"] = {"available": ok, "status": why}
+    from .revisions import measure_revisions
+
     funcs = {"batch": measure_batch, "paper": measure_paper, "scaling": measure_scaling,
-             "compile": measure_compile, "baselines": measure_baselines}
+             "compile": measure_compile, "baselines": measure_baselines,
+             "revisions": lambda c: measure_revisions(c, REPO)}
     needs_engine = {"batch", "scaling"}
     t_all = time.perf_counter()
     for name in MEASUREMENTS:
