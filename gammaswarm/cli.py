@@ -39,7 +39,10 @@ def user_errors(fn: Callable) -> Callable:
 def _params_epilog() -> str:
     # rich joins single newlines, so every entry is its own paragraph
     head = "Parameters for --set key=value (value is TOML: 0.5, true, [1e-4,2e-4], or a word):"
-    rows = [f"  {name} ({kind}, default {default}): {meaning}" for name, kind, default, meaning in parameter_help()]
+    from rich.markup import escape  # "[tick, rate_0, ..]" is not a markup tag
+
+    rows = [escape(f"  {name} ({kind}, default {default}): {meaning}")
+            for name, kind, default, meaning in parameter_help()]
     return "\n\n".join([head, *rows])
 
 
