@@ -47,7 +47,7 @@ def test_set_takes_any_parameter_and_many_areas():
 @pytest.mark.parametrize("args, message", [
     (["--set", "foo=1"], "unknown parameter 'foo'; valid parameters: algorithm"),
     (["--set", "n_robots=abc"], "n_robots must be an integer"),
-    (["--set", "rates=[-1e-4,1e-4]"], "rates must be finite and > 0"),
+    (["--set", "rates=[-1e-4,1e-4]"], "rates must be > 0"),
     (["--set", "rates=[1e-4]"], "at least two areas"),
     (["--set", "n_robots=0"], "n_robots must be >= 1"),
     (["--reps", "0"], "reps must be >= 1"),
@@ -77,9 +77,9 @@ def test_unwritable_or_occupied_out_is_refused_and_kept(tmp_path):
 
 def test_blocks_of_repetitions_equal_one_batch():
     p = gs.make_params(max_ticks=50_000, rates=[0.002, 0.001], prior_b=400, n_robots=8)
-    a = _simulate_with_progress(p, 150, 7, True, True, True)
-    b = gs.simulate(p, reps=150, seed=7, samples=True, robots=True)
-    for name in ("runs", "timeseries", "samples", "robots"):
+    a = _simulate_with_progress(p, 150, 7, dict(samples=True, robots=True, events=True), True)
+    b = gs.simulate(p, reps=150, seed=7, samples=True, robots=True, events=True)
+    for name in ("runs", "timeseries", "samples", "robots", "events"):
         pd.testing.assert_frame_equal(getattr(a, name), getattr(b, name))
 
 
