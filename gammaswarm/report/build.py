@@ -15,6 +15,7 @@ from ..params import PARAMETERS
 from ..result import OutputError, check_writable
 from . import figures as F
 from . import markdown as md
+from . import paired
 
 __all__ = ["make_report", "Report", "Setting"]
 
@@ -58,6 +59,7 @@ class Report:
     settings: list[Setting]
     summary: pd.DataFrame
     interarrival: pd.DataFrame | None = None
+    paired: pd.DataFrame | None = None   # report/paired.py
     figures: list[Figure] = field(default_factory=list)
     tables: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
@@ -202,6 +204,7 @@ def make_report(dataset: str | Path | ga.Dataset, out: str | Path | None = None,
     rep = Report(dataset=ds, out=out, keys=keys, settings=settings, summary=summary,
                  notes=list(ds.notes))
     rep.tables.append(w.csv(summary, "summary.csv"))
+    paired.add_to_report(rep, w)
 
     _interarrival_section(rep, w, algorithm, run_id, resimulate)
     _events_section(rep, w, algorithms)
@@ -215,6 +218,7 @@ def make_report(dataset: str | Path | ga.Dataset, out: str | Path | None = None,
         "summary": json.loads(summary.to_json(orient="records")),
         "interarrival": (json.loads(rep.interarrival.to_json(orient="records"))
                          if rep.interarrival is not None else None),
+        "paired": paired.as_json(rep),
     }
     w.text(json.dumps(index, indent=2) + "\n", "report.json")
     return rep

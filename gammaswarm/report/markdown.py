@@ -142,6 +142,8 @@ def render(rep: "Report") -> str:
                "`max_ticks`. Events: events observed per run, summed over robots. Quartiles by "
                "linear interpolation. The same numbers, unrounded: `summary.csv`.\n")
     out.append(summary_table(rep.summary, rep.keys) + "\n")
+    from .paired import markdown_section
+    out.append(markdown_section(rep))
 
     out.append("## Fig. 2a/2b: measured interarrival times\n")
     if "interarrival" in rep.sections_skipped:
