@@ -169,3 +169,18 @@ def test_points_with_different_worlds_or_no_common_reps_are_not_paired():
     table, _ = paired_comparisons(_runs({"baseline": "[0.1, 0.2]", "dmmd_sharing": "[0.1, 0.2]"}),
                                   ["algorithm"], metrics=["end_tick"])
     assert table["reference"].tolist() == ["baseline"] and table["algorithm"].tolist() == ["dmmd_sharing"]
+
+
+def test_resimulate_a_run_with_rate_changes(tmp_path):
+    """--resimulate rebuilds the parameters from the runs table, JSON columns included:
+    the rerun with samples is the same run (same end tick and events)."""
+    res = gs.simulate(algorithm="dmmd", n_robots=6, rates=[0.02, 0.01], prior_b=40.0, travel_ticks=5,
+                      init_wait_max=50, time_scale=10.0, t_diss_max=30, ci_window=0, estimator="exposure",
+                      termination="none", max_ticks=6000, rate_changes=[[3000, 0.01, 0.02]], reps=3, seed=2)
+    res.to_parquet(tmp_path / "run")
+    out = tmp_path / "report"
+    result = cli("report", tmp_path / "run", "--out", out, "--resimulate", "--quiet")
+    assert result.exit_code == 0, result.output
+    text = (out / "report.md").read_text()
+    assert "recomputed by rerunning it" in text and "differs from the stored one" not in text
+    assert (out / "interarrival.csv").exists()

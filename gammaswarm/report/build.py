@@ -98,6 +98,8 @@ def _params_of(row: pd.Series) -> dict:
         v = row[name]
         if name == "rates":
             v = ga.rates_of(row)
+        elif PARAMETERS[name].metadata["shape"] != "scalar" and isinstance(v, str):
+            v = json.loads(v)  # a JSON column (rate_changes)
         elif isinstance(v, np.generic):
             v = v.item()
         params[name] = v
