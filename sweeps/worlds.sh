@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Regenerate every number and figure of docs/extensions.md, "Hazard worlds".
+#
+#   bash sweeps/worlds.sh             # from the repository root
+#   FRESH=1 bash sweeps/worlds.sh     # delete results/<sweep> first (after a code change)
+#
+# Runs five sweeps into results/<name>/ (git-ignored; an interrupted sweep resumes where it
+# stopped when the command is run again): paper.toml (the paired dmmd-baseline comparison;
+# shared with sweeps/reproduce.sh), world_weibull, world_weibull_samples, world_swap and
+# world_noise. Then sweeps/world_tables.py prints the document's tables into
+# results/world_tables.md and writes the figures (PNG) and tables (CSV) into
+# docs/figures/worlds/. About 3-4 minutes on 2 shared cores once Numba's cache is warm
+# (13,300 runs; the 10^7-tick runs without termination are the bulk).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+GS=${GAMMASWARM:-gammaswarm}
+PY=${PYTHON:-python}
+mkdir -p results
+
+SWEEPS="paper world_weibull world_weibull_samples world_swap world_noise"
+for name in $SWEEPS; do
+    if [ "${FRESH:-0}" = 1 ]; then rm -rf "results/$name"; fi
+    start=$(date +%s)
+    "$GS" sweep "sweeps/$name.toml" --out "results/$name" --quiet > "results/$name.log" 2>&1 \
+        || { cat "results/$name.log"; exit 1; }
+    echo "sweep $name: $(( $(date +%s) - start )) s"
+done
+
+"$PY" sweeps/world_tables.py results docs/figures > results/world_tables.md
+echo "tables: results/world_tables.md"
+ls -l docs/figures/worlds/
