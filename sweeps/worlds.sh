@@ -9,8 +9,8 @@
 # shared with sweeps/reproduce.sh), world_weibull, world_weibull_samples, world_swap and
 # world_noise. Then sweeps/world_tables.py prints the document's tables into
 # results/world_tables.md and writes the figures (PNG) and tables (CSV) into
-# docs/figures/worlds/. About 3-4 minutes on 2 shared cores once Numba's cache is warm
-# (13,300 runs; the 10^7-tick runs without termination are the bulk).
+# docs/figures/worlds/. 9,648 runs; about 3 minutes on 2 shared cores once Numba's cache
+# is warm.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 GS=${GAMMASWARM:-gammaswarm}
