@@ -182,10 +182,11 @@ class Result:
         return out
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
-    """Create ``path`` by ``write(tmp)`` on a temporary name beside it, fsync, then rename:
-    a reader never sees a half-written file, and a crash leaves at most a ``.tmp-*`` file
-    (not ``*.parquet``, so glob readers such as duckdb skip it)."""
+def stage_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
+    """Write a file that will become ``path`` under a temporary dot-name beside it, fsynced,
+    and return that name; ``os.replace(tmp, path)`` makes it visible in one step. A crash
+    leaves at most a ``.tmp-*.tmp`` file (not ``*.parquet``, so glob readers such as duckdb
+    skip it)."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -195,22 +196,59 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
     os.close(fd)
     try:
         write(tmp)
-        with open(tmp, "rb") as fh:  # on disk before the rename makes it visible
+        with open(tmp, "rb") as fh:  # on disk before a rename makes it visible
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise OutputError(f"cannot write {path}: {e.strerror or e}") from None
+        raise
+    return Path(tmp)
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
+    """Create ``path`` by ``write(tmp)`` on a temporary name beside it, fsync, then rename:
+    a reader never sees a half-written file (:func:`stage_write`)."""
+    tmp = stage_write(path, write)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
         raise
 
 
-def write_table_atomic(df: pd.DataFrame, path: Path) -> None:
+# Key of the footer metadata a sweep task's files carry (sweep/dataset.py verifies it).
+METADATA_KEY = b"gammaswarm"
+
+
+def _write_parquet(df: pd.DataFrame, tmp: str, metadata: dict | None) -> None:
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    if metadata is not None:
+        table = table.replace_schema_metadata(
+            (table.schema.metadata or {}) | {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()})
+    # page checksums: a file damaged after it was written fails to read instead of
+    # giving wrong numbers
+    pq.write_table(table, tmp, write_page_checksum=True)
+
+
+def stage_table(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> Path:
+    """Write ``df`` as Parquet to a temporary name beside ``path`` (:func:`stage_write`);
+    ``metadata`` (a JSON-able dict) goes into the file's footer under ``gammaswarm``."""
+    return stage_write(path, lambda tmp: _write_parquet(df, tmp, metadata))
+
+
+def write_table_atomic(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> None:
     """Write ``df`` to ``path`` as Parquet, atomically (:func:`atomic_write`)."""
-    atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp))
+    atomic_write(path, lambda tmp: _write_parquet(df, tmp, metadata))
 
 
 def check_writable(out_dir: str | os.PathLike) -> Path:
-    """Raise OutputError unless ``out_dir`` can be created and written; creates nothing."""
+    """Raise OutputError unless ``out_dir`` can be created and written, by trying: the
+    missing directories and a probe file are created and removed again, so nothing is
+    left behind (permission bits alone do not tell, e.g. for root on /sys)."""
+    if isinstance(out_dir, str) and not out_dir.strip():
+        raise OutputError("the output directory is empty; give a path (use . for this directory)")
     out = Path(out_dir)
     probe = out
     while not probe.exists():
@@ -221,6 +259,23 @@ def check_writable(out_dir: str | os.PathLike) -> Path:
         raise OutputError(f"cannot write to {out}: {probe} is not a directory")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write to {out}: {probe} is not writable")
+    created = []
+    try:
+        missing = [d for d in [out, *out.parents] if not d.exists()]
+        for d in reversed(missing):
+            d.mkdir()
+            created.append(d)
+        fd, name = tempfile.mkstemp(prefix=".tmp-probe-", dir=out)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as e:
+        raise OutputError(f"cannot write to {out}: {e.strerror or e}") from None
+    finally:
+        for d in reversed(created):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
     return out
 
 

@@ -59,8 +59,13 @@ def test_dataset_layout_schema_and_readers(spec, serial):
     for table in TABLES:
         files = sorted((serial / table).iterdir())
         assert len(files) == 8 and all(f.name.startswith("task-p") for f in files)
-        schemas = {pq.read_schema(f) for f in files}
+        # one schema; the footer says which sweep, task and table each file belongs to
+        schemas = {pq.read_schema(f).with_metadata(
+            {k: v for k, v in pq.read_schema(f).metadata.items() if k != b"gammaswarm"}) for f in files}
         assert len(schemas) == 1, f"{table}: files differ in schema"
+        for f in files:
+            meta = json.loads(pq.read_schema(f).metadata[b"gammaswarm"])
+            assert meta == {"spec_hash": spec.hash, "task": f.stem, "table": table}
         n = ds.dataset(serial / table, format="parquet").count_rows()
         assert len(pd.read_parquet(serial / table)) == n > 0
     runs = sorted_table(serial)

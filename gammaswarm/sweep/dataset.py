@@ -10,10 +10,13 @@ Layout of ``OUT``::
 
 Every file is written under a temporary dot-name and renamed, and the readers named in
 ``docs/sweeps.md`` skip dot-files, so a crash never leaves a half file that is read. A
-task writes its other tables first and its ``runs`` file last: a task is done exactly
-when its runs file exists. Resuming deletes what a crash can leave behind (temporary
-files, other-table files of a task whose runs file is missing, truncated files) and
-plans only the repetitions that no runs file holds.
+worker only stages a task's files (temporary names); the sweep process publishes them by
+renaming, the other tables first and ``runs`` last, so a worker that outlives a killed
+sweep can never add a task. Each file's footer carries the spec hash, the task and the
+table. Resuming keeps a task only when every table it owes is there, readable to the
+last page (page checksums) and carries this sweep's hash and its own task key; anything
+else, and what a crash can leave (temporary files, tables of a task whose runs file is
+missing), is deleted and run again.
 """
 
 from __future__ import annotations
@@ -29,10 +32,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..result import TABLES, OutputError, atomic_write, check_writable, param_columns, write_table_atomic
+from ..result import (METADATA_KEY, TABLES, OutputError, atomic_write, check_writable, param_columns,
+                      stage_table)
 from .spec import FORMAT, SweepSpec
 
-__all__ = ["Task", "SweepDir", "plan_tasks", "conform_table", "design_columns", "summarize"]
+__all__ = ["Task", "SweepDir", "plan_tasks", "iter_tasks", "count_tasks", "conform_table",
+           "design_columns", "summarize", "stage_task_files", "publish_task_files",
+           "write_task_files", "verify_task_file"]
 
 MANIFEST = "manifest.json"
 SPEC_FILE = "sweep.toml"
@@ -63,23 +69,57 @@ class Task:
         return cls(point, first, last - first + 1) if last >= first else None
 
 
-def plan_tasks(spec: SweepSpec, done: dict[int, set[int]] | None = None) -> list[Task]:
-    """Tasks covering every repetition not in ``done`` (point -> reps done), in blocks of
-    at most ``spec.block`` consecutive repetitions, in point order."""
-    done = done or {}
-    tasks = []
+Done = dict  # point -> sorted, disjoint [first, end) intervals of repetitions on disk
+
+
+def _intervals(have) -> list[tuple[int, int]]:
+    """Sorted disjoint half-open intervals from a set of repetitions or a list of intervals."""
+    if isinstance(have, (set, frozenset)):
+        out: list[list[int]] = []
+        for rep in sorted(have):
+            if out and out[-1][1] == rep:
+                out[-1][1] += 1
+            else:
+                out.append([rep, rep + 1])
+        return [tuple(iv) for iv in out]
+    return sorted(tuple(iv) for iv in have)
+
+
+def _gaps(intervals, reps: int):
+    """The [first, end) ranges of 0..reps-1 that ``intervals`` do not cover."""
+    rep = 0
+    for first, end in intervals:
+        if first > rep:
+            yield rep, min(first, reps)
+        rep = max(rep, end)
+    if rep < reps:
+        yield rep, reps
+
+
+def iter_tasks(spec: SweepSpec, done: Done | None = None):
+    """Tasks covering every repetition not in ``done`` (point -> repetitions on disk, as a
+    set or as intervals), in blocks of at most ``spec.block`` consecutive repetitions, in
+    point order; lazily, so a sweep of 10^9 repetitions is never held as a list."""
+    done = {p: _intervals(v) for p, v in (done or {}).items()}
     for point in range(len(spec.points)):
-        have = done.get(point, set())
-        rep = 0
-        while rep < spec.reps:
-            if rep in have:
-                rep += 1
-                continue
-            first = rep
-            while rep < spec.reps and rep not in have and rep - first < spec.block:
-                rep += 1
-            tasks.append(Task(point, first, rep - first))
-    return tasks
+        for first, end in _gaps(done.get(point, ()), spec.reps):
+            for start in range(first, end, spec.block):
+                yield Task(point, start, min(spec.block, end - start))
+
+
+def count_tasks(spec: SweepSpec, done: Done | None = None) -> int:
+    """``len(list(iter_tasks(spec, done)))`` without building the tasks."""
+    done = {p: _intervals(v) for p, v in (done or {}).items()}
+    whole = -(-spec.reps // spec.block)
+    n = whole * (len(spec.points) - len(done))
+    for point, intervals in done.items():
+        n += sum(-(-(end - first) // spec.block) for first, end in _gaps(intervals, spec.reps))
+    return n
+
+
+def plan_tasks(spec: SweepSpec, done: Done | None = None) -> list[Task]:
+    """:func:`iter_tasks` as a list (for small sweeps and tests)."""
+    return list(iter_tasks(spec, done))
 
 
 # --- schema ----------------------------------------------------------------------
@@ -148,30 +188,69 @@ def _typed(series: pd.Series, kind, nullable: bool) -> pd.Series:
 
 # --- the directory -----------------------------------------------------------------
 
-def write_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame]) -> None:
-    """Write one task's tables, runs last: its existence marks the task done."""
-    for name, df in tables.items():
-        if name != "runs":
-            write_table_atomic(df, out / name / f"{task.name}.parquet")
-    write_table_atomic(tables["runs"], out / "runs" / f"{task.name}.parquet")
+def _file_metadata(spec_hash: str, task: Task, table: str) -> dict:
+    return {"spec_hash": spec_hash, "task": task.name, "table": table}
+
+
+def stage_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame],
+                     spec_hash: str) -> dict[str, str]:
+    """Write one task's tables to temporary files in their table directories (fsynced, not
+    yet visible) and return ``table -> temporary file name``; :func:`publish_task_files`
+    makes them the task's files."""
+    staged: dict[str, str] = {}
+    try:
+        for name, df in tables.items():
+            tmp = stage_table(df, out / name / f"{task.name}.parquet",
+                              _file_metadata(spec_hash, task, name))
+            staged[name] = tmp.name
+    except BaseException:
+        for name, tmp in staged.items():
+            (out / name / tmp).unlink(missing_ok=True)
+        raise
+    return staged
+
+
+def publish_task_files(out: Path, task: Task, staged: dict[str, str]) -> None:
+    """Rename a task's staged files to their names, ``runs`` last: its existence (with
+    the others verified) marks the task done."""
+    for name in sorted(staged, key=lambda n: n == "runs"):
+        os.replace(out / name / staged[name], out / name / f"{task.name}.parquet")
+
+
+def write_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame], spec_hash: str) -> None:
+    """Write one task's tables (stage, then publish)."""
+    publish_task_files(out, task, stage_task_files(out, task, tables, spec_hash))
+
+
+def verify_task_file(path: Path, spec_hash: str, task: Task, table: str) -> str | None:
+    """None when ``path`` is a complete, readable ``table`` file of ``task`` written by the
+    sweep with ``spec_hash``; otherwise why not, in a few words."""
+    import pyarrow.parquet as pq
+
+    try:
+        with open(path, "rb") as fh:
+            pf = pq.ParquetFile(fh, page_checksum_verification=True)
+            raw = (pf.schema_arrow.metadata or {}).get(METADATA_KEY)
+            if raw is None:
+                return "not written by a gammaswarm sweep"
+            meta = json.loads(raw)
+            if not isinstance(meta, dict) or meta.get("spec_hash") != spec_hash:
+                return "from another sweep"
+            if meta.get("task") != task.name or meta.get("table") != table:
+                return "renamed or moved"
+            if table == "runs" and pf.metadata.num_rows != task.reps:
+                return "incomplete"
+            for _ in pf.iter_batches(batch_size=65536):  # every page, checksums verified
+                pass
+    except FileNotFoundError:
+        return "missing"
+    except (OSError, ValueError, TypeError, KeyError, IndexError):  # ArrowInvalid is a ValueError
+        return "unreadable"
+    return None
 
 
 def _atomic_text(path: Path, text: str) -> None:
     atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-
-
-def _is_complete_parquet(path: Path) -> bool:
-    """A Parquet file ends with the magic bytes PAR1; a file cut short by a machine crash
-    (renamed before its data reached the disk) does not."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(0, os.SEEK_END)
-            if f.tell() < 12:
-                return False
-            f.seek(-4, os.SEEK_END)
-            return f.read(4) == b"PAR1"
-    except OSError:
-        return False
 
 
 def _version() -> str:
@@ -197,19 +276,47 @@ class SweepDir:
 
     # identity ------------------------------------------------------------------------
     def _read_manifest(self) -> dict | None:
+        """The manifest; None when there is none, {} when it is empty or garbled."""
         try:
-            return json.loads((self.out / MANIFEST).read_text(encoding="utf-8"))
+            manifest = json.loads((self.out / MANIFEST).read_text(encoding="utf-8"))
         except FileNotFoundError:
             return None
         except (OSError, ValueError):
             return {}
+        return manifest if isinstance(manifest, dict) and manifest.get("spec_hash") else {}
+
+    def _spec_file_hash(self) -> str | None:
+        """The hash of the spec as run (``sweep.toml``), None when missing or invalid."""
+        from .spec import load_spec
+
+        if not (self.out / SPEC_FILE).is_file():
+            return None
+        try:
+            return load_spec(self.out / SPEC_FILE).hash
+        except Exception:  # any damage: this source of identity is lost
+            return None
+
+    def _files_hash(self) -> str | None:
+        """The spec hash every task file's footer carries, when they all agree."""
+        import pyarrow.parquet as pq
+
+        hashes = set()
+        for path in (self.out / "runs").glob("task-*.parquet") if (self.out / "runs").is_dir() else ():
+            try:
+                raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY)
+                hashes.add(json.loads(raw).get("spec_hash") if raw else None)
+            except Exception:
+                continue
+        return hashes.pop() if len(hashes) == 1 else None
 
     def _ours(self) -> list[Path]:
         return [self.out / n for n in (MANIFEST, SPEC_FILE, *TABLES) if (self.out / n).exists()]
 
     def _check_identity(self, overwrite: bool) -> bool:
         """True when the directory holds (part of) this very sweep; raise when it holds
-        anything else and ``overwrite`` is not set."""
+        anything else and ``overwrite`` is not set. The identity is the manifest's spec
+        hash; when the manifest is lost or garbled, that of ``sweep.toml``, else the one
+        the task files carry (the manifest is then rebuilt)."""
         self.notes = []
         if not self.out.exists():
             return False
@@ -217,24 +324,35 @@ class SweepDir:
         if not entries:
             return False
         manifest = self._read_manifest()
-        if manifest and manifest.get("spec_hash") == self.spec.hash:
-            if manifest.get("gammaswarm_version") != _version():
+        if manifest:
+            theirs, source = manifest["spec_hash"], None
+        else:
+            theirs, source = self._spec_file_hash(), "sweep.toml"
+            if theirs is None:
+                theirs, source = self._files_hash(), "the task files"
+        if theirs == self.spec.hash:
+            if source is not None:
+                state = "missing" if manifest is None else "unreadable"
+                self.notes.append(f"{self.out / MANIFEST} was {state}: rebuilt from {source} "
+                                  f"and the verified task files")
+            elif manifest.get("gammaswarm_version") != _version():
                 self.notes.append(f"{self.out} was started with gammaswarm "
                                   f"{manifest.get('gammaswarm_version')}, resuming with {_version()}")
-            self._created = manifest.get("created")
+            self._created = (manifest or {}).get("created")
             return True
         if overwrite:
             return False
-        if manifest:
-            raise OutputError(f"{self.out} holds a different sweep (spec hash "
-                              f"{str(manifest.get('spec_hash'))[:12]}, this spec {self.spec.hash[:12]}); "
-                              f"use --overwrite to replace it, or another --out")
+        if theirs is not None:
+            raise OutputError(f"{self.out} holds a different sweep (spec hash {str(theirs)[:12]}, "
+                              f"this spec {self.spec.hash[:12]}); use --overwrite to replace it, "
+                              f"or another --out")
         raise OutputError(f"{self.out} exists and does not hold this sweep; "
                           f"use --overwrite to replace it, or another --out")
 
-    def open(self, overwrite: bool = False) -> dict[int, set[int]]:
-        """Take the directory (creating it) and return the repetitions done per point;
-        raise OutputError when it holds something else and ``overwrite`` is not set."""
+    def open(self, overwrite: bool = False) -> Done:
+        """Take the directory (creating it) and return the repetitions done per point (as
+        intervals); raise OutputError when it holds something else and ``overwrite`` is
+        not set."""
         check_writable(self.out)
         self._check_identity(overwrite)
         try:
@@ -261,25 +379,45 @@ class SweepDir:
             raise OutputError(f"another sweep is writing to {self.out} (its .lock is held)") from None
         self._lock_fd = fd
 
-    def _clean_and_scan(self) -> dict[int, set[int]]:
-        done: dict[int, set[int]] = {}
+    def _clean_and_scan(self) -> Done:
+        """Keep the tasks whose every table verifies; delete everything else a task or an
+        interruption left; return the repetitions done per point as intervals."""
         n_points, reps = len(self.spec.points), self.spec.reps
         runs_dir = self.out / "runs"
-        finished = set()
-        for path in sorted(runs_dir.glob("*.parquet")) if runs_dir.is_dir() else []:
-            if path.name.startswith("."):
-                continue
+        found = []
+        for path in runs_dir.iterdir() if runs_dir.is_dir() else ():
             task = Task.from_file(path.name)
-            if task is None:
+            if task is not None:
+                found.append(task)
+        found.sort(key=lambda t: (t.point, t.first_rep, t.reps))
+        done: Done = {}
+        finished: set[str] = set()
+        rejected: dict[str, int] = {}
+        for task in found:
+            intervals = done.get(task.point, [])
+            reason = None
+            if task.point >= n_points or task.first_rep + task.reps > reps:
+                reason = "outside the design"
+            elif intervals and task.first_rep < intervals[-1][1]:
+                reason = "overlapping another task"
+            else:
+                for table in self.tables:
+                    why = verify_task_file(self.out / table / f"{task.name}.parquet", self.spec.hash,
+                                           task, table)
+                    if why:
+                        reason = f"{table} file {why}"
+                        break
+            if reason:
+                for table in TABLES:
+                    (self.out / table / f"{task.name}.parquet").unlink(missing_ok=True)
+                rejected[reason] = rejected.get(reason, 0) + 1
                 continue
-            have = done.setdefault(task.point, set())
-            reps_of = set(range(task.first_rep, task.first_rep + task.reps))
-            if (task.point >= n_points or task.first_rep + task.reps > reps or have & reps_of
-                    or not _is_complete_parquet(path)):
-                path.unlink()  # foreign, overlapping or truncated: redo those repetitions
-                continue
-            have |= reps_of
-            finished.add(path.name)
+            if intervals and intervals[-1][1] == task.first_rep:
+                intervals[-1] = (intervals[-1][0], task.first_rep + task.reps)
+            else:
+                intervals.append((task.first_rep, task.first_rep + task.reps))
+            done[task.point] = intervals
+            finished.add(f"{task.name}.parquet")
         for folder in (self.out, *(self.out / t for t in TABLES)):
             if not folder.is_dir():
                 continue
@@ -289,8 +427,13 @@ class SweepDir:
                           and path.name not in finished)
                 if leftover or orphan:
                     path.unlink()
+        if rejected:
+            n = sum(rejected.values())
+            why = ", ".join(f"{count} {reason}" for reason, count in sorted(rejected.items()))
+            self.notes.append(f"{n} task{'s' if n > 1 else ''} on disk failed verification and "
+                              f"will be run again ({why})")
         self.tasks_done = len(finished)
-        self.runs_done = sum(len(v) for v in done.values())
+        self.runs_done = sum(end - first for intervals in done.values() for first, end in intervals)
         return done
 
     def begin(self, tasks_total: int) -> None:
@@ -326,10 +469,15 @@ class SweepDir:
         _atomic_text(self.out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
         self._last_manifest = time.monotonic()
 
-    def task_done(self, task: Task, tables: dict[str, pd.DataFrame] | None = None) -> None:
-        """Count a finished task, writing its ``tables`` first unless the worker did."""
+    def task_done(self, task: Task, tables: dict[str, pd.DataFrame] | None = None,
+                  staged: dict[str, str] | None = None) -> None:
+        """Count a finished task: write its ``tables``, or publish the files a worker
+        ``staged`` (:func:`stage_task_files`). Only this process publishes, so a worker
+        of a sweep that died cannot add a task."""
         if tables is not None:
-            write_task_files(self.out, task, tables)
+            write_task_files(self.out, task, tables, self.spec.hash)
+        elif staged is not None:
+            publish_task_files(self.out, task, staged)
         self.tasks_done += 1
         self.runs_done += task.reps
         if time.monotonic() - self._last_manifest > 5.0:

@@ -7,9 +7,13 @@ tables, in the sweep's schema, are written as soon as it finishes: by the worker
 on this machine, by this process for Dask tasks (a cluster needs no shared filesystem).
 A bounded number of tasks is in flight, so memory stays flat whatever the sweep's size.
 
-Local workers write their own files and send back only a few bytes: a pipe write that
-small is atomic, so a worker killed at any moment never leaves half a message in the
-pool's result pipe (on which ``ProcessPoolExecutor`` would wait forever).
+Local workers write their own files, under temporary names, and send back only those
+names: a pipe write that small is atomic, so a worker killed at any moment never leaves
+half a message in the pool's result pipe (on which ``ProcessPoolExecutor`` would wait
+forever). The sweep process renames the files into place, so only a live sweep adds a
+task. A worker exits by itself within a second of the sweep process's death, however it
+died (``kill -9`` included): it watches a pipe whose write end only the sweep process
+holds (``multiprocessing.parent_process().sentinel``) and the parent's pid.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -26,7 +31,8 @@ from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
 from ..system import usable_cores
-from .dataset import SweepDir, Task, conform_table, design_columns, plan_tasks, write_task_files
+from .dataset import (SweepDir, Task, conform_table, count_tasks, design_columns, iter_tasks,
+                      stage_task_files)
 from .spec import SweepSpec
 
 __all__ = ["TaskInput", "TaskOutput", "run_task", "run_sweep", "Reporter", "SweepAborted",
@@ -48,14 +54,16 @@ class TaskInput:
     record: tuple
     max_areas: int
     extra: dict          # constant columns for the non-runs tables
-    out: str | None      # the worker writes the task's files there; None: send them back
+    out: str | None      # the worker stages the task's files there; None: send them back
+    spec_hash: str = ""  # written into every file's footer
 
 
 @dataclass
 class TaskOutput:
     task: Task
-    tables: dict | None   # table name -> DataFrame in the sweep's schema; None: written
+    tables: dict | None   # table name -> DataFrame in the sweep's schema; None: staged
     wall_s: float
+    staged: dict | None = None  # table name -> temporary file name, for the sweep to publish
 
 
 def run_task(inp: TaskInput) -> TaskOutput:
@@ -70,8 +78,8 @@ def run_task(inp: TaskInput) -> TaskOutput:
     for name in inp.record:
         tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
     if inp.out is not None:
-        write_task_files(Path(inp.out), t, tables)
-        tables = None
+        staged = stage_task_files(Path(inp.out), t, tables, inp.spec_hash)
+        return TaskOutput(t, None, time.perf_counter() - t0, staged)
     return TaskOutput(t, tables, time.perf_counter() - t0)
 
 
@@ -90,10 +98,45 @@ def _worker_task(inp: TaskInput) -> TaskOutput:
     return run_task(inp)
 
 
-def _init_process_worker() -> None:
-    # Ctrl-C reaches the whole process group; the parent alone handles it (and stops us).
+def _init_process_worker(parent_pid: int, memory_limit: int | None = None) -> None:
+    # Ctrl-C and a batch scheduler's SIGTERM reach the whole process group; the sweep
+    # process alone handles them (and stops us).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     limit_threads()
+    if memory_limit is not None:  # this worker's share of the machine (gammaswarm/memory.py)
+        os.environ["GAMMASWARM_MEMORY_LIMIT"] = str(memory_limit)
+    watch_parent(parent_pid)
+
+
+def watch_parent(parent_pid: int, poll_s: float = 0.5) -> threading.Thread:
+    """End this process as soon as the process that started it is gone, even when that
+    one had no chance to clean up (``kill -9``, out-of-memory killer). A daemon thread
+    waits on the multiprocessing parent sentinel (a pipe whose write end only the parent
+    holds: it reads end-of-file once the parent is dead) and also checks the parent pid."""
+    import multiprocessing
+    from multiprocessing.connection import wait as wait_ready
+
+    parent = multiprocessing.parent_process()
+    sentinel = parent.sentinel if parent is not None else None
+
+    def watch():
+        while True:
+            if sentinel is not None:
+                try:
+                    if wait_ready([sentinel], timeout=poll_s):
+                        break
+                except OSError:
+                    time.sleep(poll_s)
+            else:
+                time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                break
+        os._exit(70)  # no cleanup: nothing of ours is published, the sweep is gone
+
+    thread = threading.Thread(target=watch, name="gammaswarm-watch-parent", daemon=True)
+    thread.start()
+    return thread
 
 
 def default_workers() -> int:
@@ -121,7 +164,7 @@ class ProcessBackend:
 
     local_files = True
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, memory_limit: int | None = None):
         import multiprocessing
 
         # checks the compiled-kernel cache against the engine sources once, here,
@@ -132,7 +175,8 @@ class ProcessBackend:
         self.description = f"{workers} local processes"
         self.executor = ProcessPoolExecutor(max_workers=workers,
                                             mp_context=multiprocessing.get_context("spawn"),
-                                            initializer=_init_process_worker)
+                                            initializer=_init_process_worker,
+                                            initargs=(os.getpid(), memory_limit))
 
     def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
         items = iter(items)
@@ -268,13 +312,13 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
     sweep_dir = SweepDir(out, spec)
     fresh = not sweep_dir.out.exists()
     done = sweep_dir.open(overwrite=overwrite)
-    tasks = plan_tasks(spec, done)
-    sweep_dir.begin(tasks_total=sweep_dir.tasks_done + len(tasks))
+    n_tasks = count_tasks(spec, done)
+    sweep_dir.begin(tasks_total=sweep_dir.tasks_done + n_tasks)
     complete = False
     backend = None
     try:
         try:
-            backend = make_backend(min(workers, len(tasks)), scheduler, client) if tasks else None
+            backend = make_backend(min(workers, n_tasks), scheduler, client) if n_tasks else None
         except BaseException:
             if fresh:  # e.g. no scheduler at that address: leave nothing behind
                 sweep_dir.close(complete=False)
@@ -288,10 +332,11 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
             target = str(sweep_dir.out) if backend.local_files else None
             inputs = (TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
                                 engine=spec.engine, record=spec.record, max_areas=max_areas,
-                                extra=design_columns(spec, task.point), out=target)
-                      for task in tasks)
+                                extra=design_columns(spec, task.point), out=target,
+                                spec_hash=spec.hash)
+                      for task in iter_tasks(spec, done))
             for result in backend.map_unordered(inputs):
-                sweep_dir.task_done(result.task, result.tables)
+                sweep_dir.task_done(result.task, result.tables, result.staged)
                 reporter.task_done(result.task, result.wall_s)
         complete = True
     finally:
