@@ -72,3 +72,74 @@ def test_sigkill_mid_sweep_then_rerun_equals_uninterrupted(tmp_path):
     for table in ("runs", "timeseries"):
         pd.testing.assert_frame_equal(sorted_table(out, table), sorted_table(reference, table))
     assert len(sorted_table(out)) == spec.n_runs
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    out, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            if child not in out:
+                out.add(child)
+                todo.append(child)
+    return out
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (a dead process no one has reaped yet)."""
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_sigkill_of_the_sweep_process_alone_leaves_no_worker_behind(tmp_path):
+    """kill -9 of the `sweep` process only (its workers get no signal and the process no
+    chance to clean up): every worker and the resource tracker exit within 10 s, and a
+    resume with another block gives the tables of an uninterrupted sweep, each run once."""
+    spec_file = write(tmp_path, SPEC)
+    spec = load_spec(spec_file)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2"), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list((out / "runs").glob("task-*.parquet"))) >= 4:
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()}"
+        children = _descendants(proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert len(children) >= 2  # two workers (and the resource tracker)
+    killed = time.monotonic()
+    while time.monotonic() - killed < 10 and any(_running(pid) for pid in children):
+        time.sleep(0.05)
+    survivors = [pid for pid in children if _running(pid)]
+    for pid in survivors:
+        os.kill(pid, signal.SIGKILL)
+    assert not survivors, f"{len(survivors)} of {len(children)} child processes outlived the sweep"
+    print(f"{len(children)} child processes all gone {time.monotonic() - killed:.2f} s after kill -9")
+
+    rerun = subprocess.run(sweep_command(spec_file, out, "--workers", "2", "--block", "3"),
+                           capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr
+    assert json.loads((out / "manifest.json").read_text())["complete"] is True
+    assert not [p for p in out.rglob(".tmp-*")]
+    reference = tmp_path / "uninterrupted"
+    run_sweep(spec, reference, workers=1)
+    runs = sorted_table(out)
+    assert len(runs) == spec.n_runs and runs["run_id"].is_unique
+    for table in ("runs", "timeseries"):
+        pd.testing.assert_frame_equal(sorted_table(out, table), sorted_table(reference, table))

@@ -124,6 +124,122 @@ def test_resume_completes_only_the_missing_tasks(spec, serial, tmp_path):
     assert kept.stat().st_mtime_ns == mtime
 
 
+def _file(point: int, first: int, last: int) -> str:
+    return f"task-p{point:05d}-r{first:06d}-r{last:06d}.parquet"
+
+
+@pytest.fixture(scope="module")
+def other_serial(tmp_path_factory):
+    """The same design with another seed: valid files of another sweep."""
+    tmp = tmp_path_factory.mktemp("other")
+    other = load_spec(write(tmp, MIXED.replace("seed = 3", "seed = 4")))
+    run_sweep(other, tmp / "out", workers=1)
+    return tmp / "out"
+
+
+def _zero_middle(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 3
+    data[middle:middle + 64] = bytes(64)  # the footer (and the trailing PAR1) stay intact
+    path.write_bytes(bytes(data))
+
+
+def test_resume_verifies_every_table_of_every_task(spec, serial, other_serial, tmp_path):
+    from gammaswarm.sweep.dataset import Task, verify_task_file
+    out = tmp_path / "out"
+    shutil.copytree(serial, out)
+    damage = {  # (table, file): what happened to it
+        ("timeseries", _file(0, 0, 3)): "truncated",
+        ("timeseries", _file(0, 4, 5)): "deleted",
+        ("runs", _file(1, 0, 3)): "zeroed",
+        ("runs", _file(1, 4, 5)): "copied",
+        ("samples", _file(2, 0, 3)): "zeroed",
+        ("robots", _file(2, 4, 5)): "copied",
+    }
+    for (table, name), how in damage.items():
+        path = out / table / name
+        if how == "truncated":
+            path.write_bytes(path.read_bytes()[:-100] + b"PAR1")
+        elif how == "deleted":
+            path.unlink()
+        elif how == "zeroed":
+            _zero_middle(path)
+        else:  # a valid file of the same task of a sweep with another seed
+            shutil.copy(other_serial / table / name, path)
+    assert pd.read_parquet(out / "runs" / _file(1, 4, 5))["seed"].tolist() == [4, 4]
+    kept = out / "runs" / _file(3, 0, 3)
+    mtime = kept.stat().st_mtime_ns
+    sweep_dir = run_sweep(spec, out, workers=1)
+    assert sweep_dir.tasks_done == 8
+    assert any("6 tasks on disk failed verification" in n for n in sweep_dir.notes), sweep_dir.notes
+    assert kept.stat().st_mtime_ns == mtime
+    assert_same_dataset(serial, out)
+    for table in TABLES:
+        for path in (out / table).iterdir():
+            assert verify_task_file(path, spec.hash, Task.from_file(path.name), table) is None
+    # and the damage is told apart from a sound file
+    _zero_middle(out / "runs" / _file(3, 4, 5))
+    assert verify_task_file(out / "runs" / _file(3, 4, 5), spec.hash, Task(3, 4, 2), "runs") == "unreadable"
+    assert verify_task_file(other_serial / "runs" / _file(3, 4, 5), spec.hash, Task(3, 4, 2),
+                            "runs") == "from another sweep"
+
+
+@pytest.mark.parametrize("damage", ["deleted", "empty", "garbled", "garbled, sweep.toml lost"])
+def test_a_lost_manifest_is_rebuilt(spec, serial, tmp_path, damage):
+    out = tmp_path / "out"
+    shutil.copytree(serial, out)
+    for table in TABLES:  # one task to do
+        (out / table / _file(2, 0, 3)).unlink()
+    manifest = out / "manifest.json"
+    if damage == "deleted":
+        manifest.unlink()
+    else:
+        manifest.write_text("" if damage == "empty" else '{"spec_hash": "d2a2')
+    if "sweep.toml" in damage:
+        (out / "sweep.toml").write_text("reps = [")
+    sweep_dir = run_sweep(spec.with_block(2), out, workers=1)
+    source = "the task files" if "sweep.toml" in damage else "sweep.toml"
+    assert any(f"rebuilt from {source}" in n for n in sweep_dir.notes), sweep_dir.notes
+    assert sweep_dir.tasks_done == 7 + 2
+    rebuilt = json.loads(manifest.read_text())
+    assert rebuilt["spec_hash"] == spec.hash and rebuilt["complete"] is True
+    assert load_spec(out / "sweep.toml").hash == spec.hash
+    assert_same_dataset(serial, out)
+
+
+def test_a_lost_manifest_beside_another_sweeps_spec_is_refused(spec, serial, other_serial, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(serial, out)
+    (out / "manifest.json").unlink()
+    shutil.copy(other_serial / "sweep.toml", out / "sweep.toml")
+    with pytest.raises(OutputError, match="holds a different sweep"):
+        run_sweep(spec, out, workers=1)
+    assert_same_dataset(serial, out)
+
+
+def test_files_a_worker_staged_count_only_when_published(spec, serial, tmp_path):
+    """A worker that outlives its sweep finishes its task and stages the files; nobody
+    publishes them, so a resume (with another block) neither counts nor keeps them."""
+    from gammaswarm.sweep.dataset import Task, design_columns
+    from gammaswarm.sweep.execute import TaskInput, run_task
+    out = tmp_path / "out"
+    shutil.copytree(serial, out)
+    for table in TABLES:
+        (out / table / _file(1, 0, 3)).unlink()
+    orphan = run_task(TaskInput(task=Task(1, 0, 4), params=spec.points[1].params, seed=spec.seed,
+                                engine=spec.engine, record=spec.record, max_areas=spec.max_areas,
+                                extra=design_columns(spec, 1), out=str(out), spec_hash=spec.hash))
+    assert orphan.tables is None and set(orphan.staged) == set(TABLES)
+    assert all(name.startswith(".tmp-") for name in orphan.staged.values())
+    assert not (out / "runs" / _file(1, 0, 3)).exists()
+    sweep_dir = run_sweep(spec.with_block(3), out, workers=1)
+    assert sweep_dir.tasks_done == 7 + 2
+    assert not list(out.rglob(".tmp-*"))
+    runs = sorted_table(out)
+    assert len(runs) == spec.n_runs and runs["run_id"].is_unique
+    assert_same_dataset(serial, out)
+
+
 def test_a_different_spec_is_refused_unless_overwrite(spec, serial, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(serial, out)
