@@ -40,8 +40,18 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
             raise ConfigError(f"{name} must be an integer, got {value!r}")
     if reps < 1:
         raise ConfigError(f"reps must be >= 1, got {reps}")
-    if seed < 0 or point < 0 or first_rep < 0:
-        raise ConfigError("seed, point and first_rep must be >= 0")
+    for name, value in (("seed", seed), ("point", point), ("first_rep", first_rep)):
+        if value < 0:
+            raise ConfigError(f"{name} must be >= 0, got {value}")
+    if engine not in ("fast", "reference"):
+        raise ConfigError(f"engine must be 'fast' or 'reference', got {engine!r}")
+    from .memory import batch_reps
+    chunk = batch_reps(p, reps, samples=samples, robots=robots)
+    if chunk < reps:  # too large for memory at once: blocks of repetitions, same rows
+        return Result.concat([
+            simulate(p, reps=min(chunk, reps - i), seed=seed, point=point, first_rep=first_rep + i,
+                     samples=samples, robots=robots, engine=engine)
+            for i in range(0, reps, chunk)])
     t0 = time.perf_counter()
     if engine == "fast":
         from .engine import run_batch

@@ -1,39 +1,36 @@
 """Command-line interface. Knows nothing of kernels: it parses, validates, calls the
-Python API and prints. Every user error is one line on stderr and exit code 2."""
+Python API and prints. Every user error is one line on stderr and exit code 2; a stop
+signal ends a command at once with exit code 128 + its number (gammaswarm/clitools.py)."""
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
-from typing import Callable, List, Optional
+from typing import List, Optional
 
 import typer
 
+from .clitools import OneLineErrors, fail, install_signal_handlers, integer, out_path, user_errors
 from .params import ConfigError, parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
 from .result import OutputError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+__all__ = ["app", "main", "fail", "user_errors"]
+
+app = typer.Typer(cls=OneLineErrors, add_completion=False, no_args_is_help=True,
+                  pretty_exceptions_enable=False,
                   help="Simulate a robot swarm deciding which area is safer from hazard-event timing.")
 
 
-def fail(message: str) -> None:
-    """Print a one-line error and exit with code 2."""
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(2)
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+        typer.echo(f"gammaswarm {__version__}")
+        raise typer.Exit()
 
 
-def user_errors(fn: Callable) -> Callable:
-    """Turn the errors a user can cause into one line and exit code 2."""
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except (ConfigError, OutputError) as e:
-            fail(str(e).splitlines()[0] if str(e) else type(e).__name__)
-        except KeyboardInterrupt:
-            typer.echo("interrupted", err=True)
-            raise typer.Exit(130)
-    return wrapper
+@app.callback()
+def _top(version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                      help="print the version and exit")) -> None:
+    """Simulate a robot swarm deciding which area is safer from hazard-event timing."""
 
 
 def _params_epilog() -> str:
@@ -54,39 +51,57 @@ def collect_overrides(sets: Optional[List[str]]) -> dict:
 @app.command(epilog=_params_epilog())
 @user_errors
 def run(
-    algorithm: str = typer.Option("dmmd", help=f"one of {', '.join(ALGORITHM_NAMES)}"),
-    env: str = typer.Option("easy", help=f"one of {', '.join(ENVIRONMENTS)}, or custom with --set rates=[...]"),
-    preset: str = typer.Option("literal", help="reading of the paper: literal or paper"),
-    termination: str = typer.Option("consensus", help="consensus, opinion, or none"),
-    reps: int = typer.Option(64, help="number of repetitions"),
-    seed: int = typer.Option(1, help="random seed; repetition r uses SeedSequence(seed, (0, r))"),
-    max_ticks: int = typer.Option(10_000_000, "--max-ticks", help="cap on run length in ticks"),
+    algorithm: Optional[str] = typer.Option(None, help=f"one of {', '.join(ALGORITHM_NAMES)} [default: dmmd]"),
+    env: Optional[str] = typer.Option(None, help=f"one of {', '.join(ENVIRONMENTS)}, or custom with "
+                                      f"--set rates=[...] [default: easy]"),
+    preset: Optional[str] = typer.Option(None, help="reading of the paper: literal or paper [default: literal]"),
+    termination: Optional[str] = typer.Option(None, help="consensus, opinion, or none [default: consensus]"),
+    reps: int = typer.Option(64, parser=integer(1), metavar="INTEGER", help="number of repetitions"),
+    seed: int = typer.Option(1, parser=integer(0), metavar="INTEGER",
+                             help="random seed (>= 0); repetition r uses SeedSequence(seed, (0, r))"),
+    max_ticks: Optional[int] = typer.Option(None, "--max-ticks", parser=integer(), metavar="INTEGER",
+                                            help="cap on run length in ticks [default: 10000000]"),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="override any parameter: key=value (repeatable)"),
-    out: Optional[Path] = typer.Option(None, help="write runs/ and timeseries/ Parquet datasets here"),
+    out: Optional[str] = typer.Option(None, metavar="DIR",
+                                      help="write runs/ and timeseries/ Parquet datasets here"),
     samples: bool = typer.Option(False, "--samples", help="also record every interarrival sample"),
     robots: bool = typer.Option(False, "--robots", help="also record each robot's final state"),
     quiet: bool = typer.Option(False, "--quiet", help="print only the summary line"),
 ) -> None:
-    """Run repetitions of one configuration and print a summary."""
-    from .params import make_params
-    from .result import check_writable
+    """Run repetitions of one configuration and print a summary.
 
-    overrides = {"algorithm": algorithm, "env": env, "preset": preset, "termination": termination,
-                 "max_ticks": max_ticks}
-    overrides.update(collect_overrides(set_))
-    params = make_params(overrides)
-    if reps < 1:
-        raise ConfigError(f"reps must be >= 1, got {reps}")
-    if out is not None:
-        check_writable(out)
-        existing = [t for t in ("runs", "timeseries", "samples", "robots") if (out / t).exists()]
+    Only the options you give override: --algorithm, --env, --preset, --termination and
+    --max-ticks left out take the value of the named layers (preset < algorithm < env),
+    then the defaults."""
+    from .memory import check_run
+    from .params import make_params
+    from .result import TABLES, check_writable
+
+    params = make_params(run_overrides(algorithm=algorithm, env=env, preset=preset,
+                                       termination=termination, max_ticks=max_ticks, sets=set_))
+    out_dir = out_path(out)
+    if out_dir is not None:
+        check_writable(out_dir)
+        existing = [t for t in TABLES if (out_dir / t).exists()]
         if existing:
-            raise OutputError(f"{out} already holds {', '.join(existing)}/; choose another --out")
+            raise OutputError(f"{out_dir} already holds {', '.join(existing)}/; choose another --out")
+    check_run(params, reps, block=RUN_BLOCK, samples=samples, robots=robots)
     res = _simulate_with_progress(params, reps, seed, samples, robots, quiet)
-    if out is not None:
-        res.to_parquet(out)
+    if out_dir is not None:
+        res.to_parquet(out_dir)
     from .summary import print_run_summary
-    print_run_summary(res, out=out, quiet=quiet)
+    print_run_summary(res, out=out_dir, quiet=quiet)
+
+
+def run_overrides(*, algorithm=None, env=None, preset=None, termination=None, max_ticks=None,
+                  sets=None) -> dict:
+    """The parameters ``gammaswarm run`` sets: only the options the user gave (so a preset
+    or an algorithm can set termination or max_ticks), then every ``--set``."""
+    typed = {"algorithm": algorithm, "env": env, "preset": preset, "termination": termination,
+             "max_ticks": max_ticks}
+    overrides = {k: v for k, v in typed.items() if v is not None}
+    overrides.update(collect_overrides(sets))
+    return overrides
 
 
 RUN_BLOCK = 64
@@ -115,6 +130,7 @@ def _simulate_with_progress(params, reps: int, seed: int, samples: bool, robots:
 
 def main() -> None:
     """Entry point of the ``gammaswarm`` command."""
+    install_signal_handlers()
     _register_subcommands()
     app()
 

@@ -205,6 +205,12 @@ def _coerce(name: str, value: Any) -> Any:
     return value
 
 
+def coerce_value(name: str, value: Any) -> Any:
+    """``value`` as parameter ``name`` takes it (validated alone, without the other
+    parameters); raises ConfigError."""
+    return _coerce(name, value)
+
+
 def unknown_key_error(key: str, valid: list[str] | None = None) -> ConfigError:
     valid = valid if valid is not None else list(PARAMETERS)
     return ConfigError(f"unknown parameter {key!r}; valid parameters: {', '.join(valid)}")

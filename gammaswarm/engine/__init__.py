@@ -9,7 +9,7 @@ nothing of files, the CLI or pandas.
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+import threading
 
 import numpy as np
 
@@ -87,13 +87,46 @@ def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: i
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    if threads == 1:
-        run_reps(kp, tab, st, out, blocks[0])
-    else:
-        with ThreadPoolExecutor(threads) as pool:
-            for f in [pool.submit(run_reps, kp, tab, st, out, b) for b in blocks]:
-                f.result()
+    run_on_threads(lambda todo: run_reps(kp, tab, st, out, todo), blocks)
     return st, out
+
+
+def run_on_threads(run, blocks: list, poll_s: float = 0.1) -> None:
+    """``run(block[j:j+1])`` for every repetition of every block, a thread per block,
+    while the calling thread waits in short, interruptible steps.
+
+    The compiled kernel releases the GIL but cannot be interrupted, so it never runs on
+    the calling (main) thread: Ctrl-C and SIGTERM reach Python there within ``poll_s``.
+    On any exception in the waiting thread the workers stop after their current
+    repetition; they are daemon threads, so a process that exits does not wait for them.
+    Repetitions are independent, so one call per repetition gives the same buffers as
+    one call per block."""
+    stop = threading.Event()
+    errors: list[BaseException] = []
+
+    def work(block):
+        try:
+            for j in range(len(block)):
+                if stop.is_set():
+                    return
+                run(block[j:j + 1])
+        except BaseException as e:  # handed to the waiting thread
+            errors.append(e)
+            stop.set()
+
+    workers = [threading.Thread(target=work, args=(b,), name="gammaswarm-engine", daemon=True)
+               for b in blocks]
+    for w in workers:
+        w.start()
+    try:
+        for w in workers:
+            while w.is_alive():
+                w.join(poll_s)
+    except BaseException:
+        stop.set()
+        raise
+    if errors:
+        raise errors[0]
 
 
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from datetime import timedelta
@@ -11,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from ..cli import user_errors
+from ..clitools import integer, interrupt_exit_code, interrupt_verb, make_console, out_path, user_errors
 
 MAX_SUMMARY_ROWS = 60
 
@@ -23,54 +22,50 @@ def register(app: typer.Typer) -> None:
 @user_errors
 def sweep(
     spec_file: Path = typer.Argument(..., metavar="SWEEP.toml", help="sweep file, see docs/sweeps.md"),
-    out: Path = typer.Option(..., "--out", help="output directory (created; resumed when it holds this sweep)"),
-    workers: Optional[int] = typer.Option(None, "--workers", help="worker processes (default: all cores); "
+    out: str = typer.Option(..., "--out", metavar="DIR",
+                            help="output directory (created; resumed when it holds this sweep)"),
+    workers: Optional[int] = typer.Option(None, "--workers", parser=integer(1), metavar="INTEGER",
+                                          help="worker processes (default: all cores); "
                                           "1 runs in this process; with --scheduler local, Dask workers"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                             help="run on the dask.distributed scheduler at ADDRESS "
                                                  "(tcp://host:8786), or 'local' to start a LocalCluster"),
-    block: Optional[int] = typer.Option(None, "--block", help="repetitions per task (default: the file's "
+    block: Optional[int] = typer.Option(None, "--block", parser=integer(1), metavar="INTEGER",
+                                        help="repetitions per task (default: the file's "
                                         "block, else 64); does not change the results"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace a different sweep found in --out"),
-    quiet: bool = typer.Option(False, "--quiet", help="plain log lines instead of a progress bar"),
+    quiet: bool = typer.Option(False, "--quiet", help="plain log lines instead of a progress bar "
+                               "(the default when stderr is not a terminal)"),
     dry_run: bool = typer.Option(False, "--dry-run", help="validate and list the design points; run nothing"),
 ) -> None:
     """Run every design point of a sweep file; results stream to Parquet under --out."""
-    from ..params import ConfigError
-    from .dataset import plan_tasks, summarize
-    from .execute import SweepAborted, run_sweep
+    from ..system import usable_cores
+    from .dataset import count_tasks, summarize
+    from .execute import SweepAborted, memory_plan, run_sweep
+
     from .spec import load_spec
 
+    out_dir = out_path(out)
     spec = load_spec(spec_file).with_block(block)
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {workers}")
     if dry_run:
-        _print_design(spec, len(plan_tasks(spec)))
+        n_tasks = count_tasks(spec)
+        local = min(workers or usable_cores(), n_tasks) if scheduler in (None, "local") else None
+        share = memory_plan(spec, local or 1, scheduler)
+        _print_design(spec, n_tasks, share, local)
         return
-    reporter = LogReporter() if quiet else RichReporter()
-    try:  # batch schedulers stop jobs with SIGTERM: stop as on Ctrl-C
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    except ValueError:  # not the main thread
-        previous = None
+    reporter = LogReporter() if quiet or not sys.stderr.isatty() else RichReporter()
     try:
-        sweep_dir = run_sweep(spec, out, workers=workers, scheduler=scheduler, overwrite=overwrite,
+        sweep_dir = run_sweep(spec, out_dir, workers=workers, scheduler=scheduler, overwrite=overwrite,
                               reporter=reporter)
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished tasks are saved in {out}; run the same command again "
-                   f"to complete the sweep", err=True)
-        raise typer.Exit(130)
+    except KeyboardInterrupt as e:
+        typer.echo(f"{interrupt_verb(e)}: finished tasks are saved in {out_dir}; run the same command "
+                   f"again to complete the sweep", err=True)
+        raise typer.Exit(interrupt_exit_code(e))
     except SweepAborted as e:
-        typer.echo(f"error: {e}; finished tasks are saved in {out}; run the same command again "
+        typer.echo(f"error: {e}; finished tasks are saved in {out_dir}; run the same command again "
                    f"to complete the sweep", err=True)
         raise typer.Exit(1)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-    _print_summary(spec, summarize(out, spec), sweep_dir.out)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+    _print_summary(spec, summarize(out_dir, spec), sweep_dir.out)
 
 
 # --- progress ------------------------------------------------------------------------
@@ -87,7 +82,6 @@ class RichReporter:
     """A progress bar over runs, with tasks done, runs per second and ETA (on stderr)."""
 
     def start(self, *, spec, out, backend, tasks_total, tasks_done, runs_done, notes):
-        from rich.console import Console
         from rich.progress import (BarColumn, Progress, ProgressColumn, TextColumn,
                                    TimeElapsedColumn, TimeRemainingColumn)
         from rich.text import Text
@@ -97,7 +91,7 @@ class RichReporter:
                 speed = task.finished_speed or task.speed
                 return Text(f"{speed:.1f} runs/s" if speed else "-- runs/s")
 
-        self.console = Console(stderr=True)
+        self.console = make_console(stderr=True)
         for note in notes:
             self.console.print(f"note: {note}")
         self.console.print(_header(spec, out, backend, tasks_total, tasks_done))
@@ -155,33 +149,49 @@ class LogReporter:
 
 # --- tables -----------------------------------------------------------------------------
 
-def _print_design(spec, n_tasks: int) -> None:
+def _print_design(spec, n_tasks: int, share: int | None, workers: int | None) -> None:
     from rich.table import Table
 
+    from ..memory import format_bytes
+
+    title = (f"{spec.source}: {len(spec.points)} design points x {spec.reps} reps "
+             f"= {spec.n_runs} runs in {n_tasks} tasks of <= {spec.block} reps")
+
     def make_table(split: bool) -> Table:
-        table = Table(title=f"{spec.source}: {len(spec.points)} design points x {spec.reps} reps "
-                            f"= {spec.n_runs} runs in {n_tasks} tasks of <= {spec.block} reps")
+        table = Table()
         table.add_column("point", justify="right")
         table.add_column("design", overflow="fold")
         for p in spec.points[:MAX_SUMMARY_ROWS]:
             table.add_row(str(p.index), p.label)
         return table
 
-    console = _print_table(make_table)
+    console = _print_table(make_table, title=title)
     if len(spec.points) > MAX_SUMMARY_ROWS:
         console.print(f"... and {len(spec.points) - MAX_SUMMARY_ROWS} more points")
+    memory = (f"memory: a repetition needs up to {format_bytes(spec.rep_peak)} "
+              f"(design point {spec.rep_peak_point})")
+    if share is not None:
+        memory += f"; {format_bytes(share)} available to each of {workers} worker{'s' if workers > 1 else ''}"
+    console.print(memory)
 
 
-def _print_table(make_table) -> "Console":
-    """Print ``make_table(split)``: one column per design parameter when it fits (a log or
-    a pipe is widened to fit), else one folded ``design`` column."""
+def _print_table(make_table, title: str | None = None, caption: str | None = None) -> "Console":
+    """Print ``make_table(split)``: one column per design parameter when it fits, else one
+    folded ``design`` column. On a terminal the title and caption are the table's; in a
+    log or a pipe they are plain lines, and nothing is wrapped (the table has its natural
+    width)."""
     from rich.console import Console
 
-    console = Console()
-    width = Console(width=1000).measure(make_table(True)).maximum
-    if not console.is_terminal:
-        console.width = max(console.width, width)
-    console.print(make_table(width <= console.width))
+    console = make_console()
+    width = Console(width=100_000).measure(make_table(True)).maximum
+    table = make_table(width <= console.width)
+    if console.is_terminal:
+        table.title, table.caption = title, caption
+    elif title:
+        console.print(title)
+    console.print(table)
+    if caption and not console.is_terminal:
+        console.print(caption)
     return console
 
 
@@ -194,10 +204,7 @@ def _print_summary(spec, summary, out: Path) -> None:
     shown = summary.head(MAX_SUMMARY_ROWS)
 
     def make_table(split: bool) -> Table:
-        table = Table(title=f"{len(summary)} design points, {int(summary['runs'].sum())} runs in {out}",
-                      caption="accuracy: mean; end: median end tick; t/o: runs that hit max_ticks; "
-                              "events: median events observed",
-                      box=box.SIMPLE_HEAD, pad_edge=False)
+        table = Table(box=box.SIMPLE_HEAD, pad_edge=False)
         table.add_column("point", justify="right")
         for key in spec.design_keys if split else ["design"] if spec.design_keys else []:
             table.add_column(key, overflow="fold")
@@ -212,7 +219,10 @@ def _print_summary(spec, summary, out: Path) -> None:
                           str(int(row["timeouts"])), _compact(row["events_median"]))
         return table
 
-    console = _print_table(make_table)
+    console = _print_table(
+        make_table, title=f"{len(summary)} design points, {int(summary['runs'].sum())} runs in {out}",
+        caption="accuracy: mean; end: median end tick; t/o: runs that hit max_ticks; "
+                "events: median events observed")
     if len(summary) > MAX_SUMMARY_ROWS:
         console.print(f"... {len(summary) - MAX_SUMMARY_ROWS} more points: read {out}/runs "
                       f"(docs/sweeps.md shows how)")

@@ -498,11 +498,14 @@ def summarize(out: str | os.PathLike, spec: SweepSpec) -> pd.DataFrame:
     summarised whole): runs, mean accuracy, median end tick, timeouts, median events."""
     import pyarrow.dataset as ds
 
-    from ..analysis import summarize_runs
+    from ..analysis import DatasetError, summarize_runs
 
-    runs = ds.dataset(Path(out) / "runs", format="parquet").to_table(
-        columns=["point", "accuracy", "end_tick", "reason", "events_observed",
-                 "all_decided_tick"]).to_pandas()
+    try:
+        runs = ds.dataset(Path(out) / "runs", format="parquet").to_table(
+            columns=["point", "accuracy", "end_tick", "reason", "events_observed",
+                     "all_decided_tick"]).to_pandas()
+    except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
+        raise DatasetError(f"cannot read {Path(out) / 'runs'}: {str(e).splitlines()[0]}") from None
     summary = pd.DataFrame([summarize_runs(g) | {"point": p} for p, g in runs.groupby("point")]
                            ).set_index("point")
     for key in reversed(spec.design_keys):

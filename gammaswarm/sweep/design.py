@@ -63,14 +63,12 @@ class SampleDesign:
         return cls(d, **{key: rng}).random(self.n)
 
     def points(self) -> list[Override]:
-        u = self.unit_points()
-        out = []
-        for row in u:
-            point = {}
-            for j, (name, (lo, hi)) in enumerate(self.ranges.items()):
-                point[name] = self._scale(name, float(row[j]), lo, hi)
-            out.append(point)
-        return out
+        return [self.point(row) for row in self.unit_points()]
+
+    def point(self, row) -> Override:
+        """The parameter values of one row of :meth:`unit_points`."""
+        return {name: self._scale(name, float(row[j]), lo, hi)
+                for j, (name, (lo, hi)) in enumerate(self.ranges.items())}
 
     def _scale(self, name: str, u: float, lo: float, hi: float) -> Any:
         if name in self.integer:

@@ -221,7 +221,8 @@ class DaskBackend:
 
     local_files = False
 
-    def __init__(self, address: str | None = None, workers: int = 1, client=None):
+    def __init__(self, address: str | None = None, workers: int = 1, client=None,
+                 memory_limit: int | None = None):
         import logging
         from distributed import Client, LocalCluster
 
@@ -232,7 +233,8 @@ class DaskBackend:
         elif address == "local":
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                         dashboard_address=None, silence_logs=logging.ERROR,
-                                        env=dict(ONE_THREAD))
+                                        env=dict(ONE_THREAD) | ({"GAMMASWARM_MEMORY_LIMIT": str(memory_limit)}
+                                                                if memory_limit else {}))
             self.client = Client(self.cluster)
         else:
             try:
@@ -283,10 +285,25 @@ def _check_workers(workers) -> int:
     return workers
 
 
-def make_backend(workers: int, scheduler: str | None, client=None):
+def make_backend(workers: int, scheduler: str | None, client=None, memory_limit: int | None = None):
     if client is not None or scheduler:
-        return DaskBackend(scheduler, workers, client)
-    return SerialBackend() if workers == 1 else ProcessBackend(workers)
+        return DaskBackend(scheduler, workers, client, memory_limit=memory_limit)
+    return SerialBackend() if workers == 1 else ProcessBackend(workers, memory_limit)
+
+
+def memory_plan(spec: SweepSpec, workers: int, scheduler: str | None = None,
+                client=None) -> int | None:
+    """Each local worker's share of the machine's memory (None for a remote cluster,
+    whose workers check their own); raise ConfigError, before anything is written, when
+    a task of the hungriest design point cannot run in it."""
+    from ..memory import worker_share
+
+    if client is not None or (scheduler and scheduler != "local"):
+        return None
+    point = spec.points[spec.rep_peak_point]
+    return worker_share(point.params, min(spec.block, spec.reps), workers,
+                        samples="samples" in spec.record, robots="robots" in spec.record,
+                        what=f"design point {point.index} ({point.label}): one repetition")
 
 
 # --- the sweep ----------------------------------------------------------------------
@@ -309,6 +326,8 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
     disk. Rerunning after any interruption completes only the missing tasks."""
     reporter = reporter or Reporter()
     workers = _check_workers(workers)
+    local_workers = min(workers, count_tasks(spec))
+    share = memory_plan(spec, local_workers, scheduler, client)
     sweep_dir = SweepDir(out, spec)
     fresh = not sweep_dir.out.exists()
     done = sweep_dir.open(overwrite=overwrite)
@@ -318,7 +337,8 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
     backend = None
     try:
         try:
-            backend = make_backend(min(workers, n_tasks), scheduler, client) if n_tasks else None
+            backend = (make_backend(min(workers, n_tasks), scheduler, client,
+                                    share if local_workers > 1 else None) if n_tasks else None)
         except BaseException:
             if fresh:  # e.g. no scheduler at that address: leave nothing behind
                 sweep_dir.close(complete=False)

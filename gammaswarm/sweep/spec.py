@@ -2,9 +2,14 @@
 into full :class:`~gammaswarm.params.Params`.
 
 Everything a sweep could trip on is checked here, before anything runs or is written:
-unknown keys, types, ranges, empty designs, and every design point through
-``make_params``. Errors are :class:`ConfigError` with one line naming the file and the
-key. The file format is documented in ``docs/sweeps.md``.
+unknown keys, types, ranges, empty designs, duplicate grid values, and every design point
+through ``make_params`` and the engine's own limits, with the memory one repetition of it
+needs. Errors are :class:`ConfigError` with one line naming the file and the key. The
+file format is documented in ``docs/sweeps.md``.
+
+The design points are not held in memory: :class:`Design` builds point ``i`` from the
+parts when asked, so a grid of 10^6 points costs one pass to validate and hash, not
+gigabytes.
 """
 
 from __future__ import annotations
@@ -14,16 +19,16 @@ import hashlib
 import json
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..params import PARAMETERS, ConfigError, Params, make_params, unknown_key_error
 from ..result import TABLES
-from .design import (SAMPLE_METHODS, SampleDesign, check_disjoint, cross, grid_points,
-                     is_power_of_two)
+from .design import SAMPLE_METHODS, SampleDesign, check_disjoint, is_power_of_two
 
-__all__ = ["SweepSpec", "DesignPoint", "load_spec", "parse_spec", "DEFAULT_BLOCK"]
+__all__ = ["SweepSpec", "DesignPoint", "Design", "load_spec", "parse_spec", "DEFAULT_BLOCK"]
 
 DEFAULT_BLOCK = 64
 DEFAULT_SEED = 1
@@ -53,6 +58,70 @@ def design_label(overrides: dict) -> str:
     return ", ".join(f"{k}={format_value(v)}" for k, v in overrides.items()) or "base"
 
 
+class Design(Sequence):
+    """The design points in index order, built on demand: the cartesian product
+    grid x points x sample (grid outermost, its last key fastest), each point the base
+    parameters with its overrides. ``design[i]`` is a :class:`DesignPoint`; slices give
+    lists. Only the parts are stored (and the sampler's unit points), never the product."""
+
+    def __init__(self, fixed: dict, grid: dict | None, points_list: list | None,
+                 sample: SampleDesign | None):
+        self.fixed = fixed
+        self._names = list(grid) if grid else []
+        self._values = [grid[n] for n in self._names] if grid else []
+        self._points = points_list if points_list is not None else [{}]
+        self._sample = sample
+        self._unit = sample.unit_points() if sample is not None else None
+        self._n_sample = sample.n if sample is not None else 1
+        self._n_grid = math.prod(len(v) for v in self._values)
+        self._len = self._n_grid * len(self._points) * self._n_sample
+        self._recent: dict[int, DesignPoint] = {}
+
+    def __len__(self) -> int:
+        return self._len
+
+    def overrides(self, index: int) -> dict:
+        """What the design parts set for point ``index``."""
+        g, rest = divmod(index, len(self._points) * self._n_sample)
+        q, u = divmod(rest, self._n_sample)
+        out = {}
+        digits = []
+        for values in reversed(self._values):  # the last grid key varies fastest
+            g, d = divmod(g, len(values))
+            digits.append(d)
+        for name, values, d in zip(self._names, self._values, reversed(digits)):
+            out[name] = values[d]
+        out.update(self._points[q])
+        if self._sample is not None:
+            out.update(self._sample.point(self._unit[u]))
+        return out
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(self._len))]
+        if index < 0:
+            index += self._len
+        if not 0 <= index < self._len:
+            raise IndexError(f"design point {index} out of range (0..{self._len - 1})")
+        hit = self._recent.get(index)
+        if hit is None:
+            overrides = self.overrides(index)
+            hit = DesignPoint(index, overrides, make_params(self.fixed | overrides))
+            if len(self._recent) >= 256:
+                self._recent.pop(next(iter(self._recent)))
+            self._recent[index] = hit
+        return hit
+
+    def keys(self) -> tuple:
+        """The parameters the design varies, in file order: grid, points, sample."""
+        keys: dict[str, None] = dict.fromkeys(self._names)
+        for point in self._points:
+            keys.update(dict.fromkeys(point))
+        if self._sample is not None:
+            keys.update(dict.fromkeys(self._sample.ranges))
+        return tuple(keys)
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     source: str
@@ -67,16 +136,17 @@ class SweepSpec:
     points_list: list | None
     sample: SampleDesign | None
     description: str
-    points: tuple            # DesignPoint, in index order
+    points: Design           # DesignPoint, in index order (built on demand)
     design_keys: tuple       # parameters the design varies, in file order
+    hash: str = ""           # of the identity (below), computed as the points are validated
+    max_areas: int = 2       # the most areas of any point
+    rep_peak: int = 0        # bytes one repetition of the hungriest point needs (memory.py)
+    rep_peak_point: int = 0  # that point
+    rep_tables: int = 0      # bytes of the largest repetition's result tables
 
     @property
     def n_runs(self) -> int:
         return len(self.points) * self.reps
-
-    @property
-    def max_areas(self) -> int:
-        return max(p.params.n_areas for p in self.points)
 
     def with_block(self, block: int | None) -> "SweepSpec":
         if block is None:
@@ -85,15 +155,11 @@ class SweepSpec:
 
     def identity(self) -> dict:
         """What determines the results: two specs with the same identity produce the
-        same dataset (the block size and the file's formatting do not matter)."""
+        same dataset (the block size and the file's formatting do not matter). ``hash``
+        is the SHA-256 of this, as JSON with sorted keys, computed point by point."""
         return {"format": FORMAT, "engine": self.engine, "reps": self.reps, "seed": self.seed,
                 "record": sorted(self.record),
                 "points": [p.params.to_dict() for p in self.points]}
-
-    @property
-    def hash(self) -> str:
-        text = json.dumps(self.identity(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
 
     def to_toml(self) -> str:
         """The spec as run, as a sweep file that parses back to the same identity."""
@@ -124,7 +190,7 @@ class SweepSpec:
 def load_spec(path: str | Path) -> SweepSpec:
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is fine
     except OSError as e:
         raise ConfigError(f"cannot read sweep file {path}: {e.strerror or e}") from None
     except UnicodeDecodeError:
@@ -172,25 +238,57 @@ def _parse(data: dict, source: str) -> SweepSpec:
     points_list = _points(data["points"]) if "points" in data else None
     sample = _sample(data["sample"]) if "sample" in data else None
 
-    parts = {"grid": grid_points(grid) if grid is not None else [{}],
-             "points": points_list if points_list is not None else [{}],
-             "sample": sample.points() if sample is not None else [{}]}
-    check_disjoint(parts)
-    design = []
-    for index, combo in enumerate(cross(*parts.values())):
-        overrides = {k: v for part in combo for k, v in part.items()}
+    check_disjoint({"grid": [dict.fromkeys(grid)] if grid else [],
+                    "points": points_list or [],
+                    "sample": [dict.fromkeys(sample.ranges)] if sample else []})
+    design = Design(fixed, grid, points_list, sample)
+    spec = SweepSpec(source=source, base=base, reps=reps, seed=seed, block=block, record=record,
+                     engine=engine, max_ticks=max_ticks, grid=grid, points_list=points_list,
+                     sample=sample, description=description, points=design,
+                     design_keys=design.keys())
+    return dataclasses.replace(spec, **_validate_points(spec))
+
+
+def _validate_points(spec: SweepSpec) -> dict:
+    """One pass over every design point (none is kept): its parameters through
+    ``make_params`` and the engine's limits, the spec hash, the most areas and the
+    memory of the hungriest repetition."""
+    from ..engine.layout import kernel_params
+    from ..memory import _signature, rep_memory
+
+    design = spec.points
+    samples, robots = "samples" in spec.record, "robots" in spec.record
+    head = json.dumps({"engine": spec.engine, "format": FORMAT}, sort_keys=True, separators=(",", ":"))
+    tail = json.dumps({"record": sorted(spec.record), "reps": spec.reps, "seed": spec.seed},
+                      sort_keys=True, separators=(",", ":"))
+    digest = hashlib.sha256()
+    digest.update((head[:-1] + ',"points":[').encode())
+    names = tuple(PARAMETERS)
+    max_areas, peak, peak_point, tables = 0, -1, 0, 0
+    seen: set = set()
+    for index in range(len(design)):
+        overrides = design.overrides(index)
         try:
-            params = make_params(fixed | overrides)
+            params = make_params(design.fixed | overrides)
+            signature = _signature(params, samples, robots)
+            if signature not in seen:
+                if spec.engine == "fast":
+                    kernel_params(params, rec_samples=samples)  # the 63-bit timer keys
+                seen.add(signature)
         except ConfigError as e:
             raise ConfigError(f"design point {index} ({design_label(overrides)}): {e}") from None
-        design.append(DesignPoint(index, overrides, params))
-    keys: dict[str, None] = {}
-    for overrides in (*parts["grid"], *parts["points"], *parts["sample"]):
-        keys.update(dict.fromkeys(overrides))
-    return SweepSpec(source=source, base=base, reps=reps, seed=seed, block=block, record=record,
-                     engine=engine, max_ticks=max_ticks, grid=grid, points_list=points_list,
-                     sample=sample, description=description, points=tuple(design),
-                     design_keys=tuple(keys))
+        values = {n: getattr(params, n) for n in names}
+        values["rates"] = list(params.rates)
+        digest.update(((b"," if index else b"")
+                       + json.dumps(values, sort_keys=True, separators=(",", ":")).encode()))
+        max_areas = max(max_areas, params.n_areas)
+        m = rep_memory(params, samples=samples, robots=robots)
+        if m.peak > peak:
+            peak, peak_point = m.peak, index
+        tables = max(tables, m.tables)
+    digest.update(("]," + tail[1:]).encode())
+    return {"hash": digest.hexdigest(), "max_areas": max_areas, "rep_peak": peak,
+            "rep_peak_point": peak_point, "rep_tables": tables}
 
 
 # --- parts -------------------------------------------------------------------------
@@ -224,7 +322,25 @@ def _grid(grid: Any) -> dict:
         if key == "rates" and not all(isinstance(v, list) for v in values):
             raise ConfigError("grid.rates must be a list of rate lists, e.g. "
                               "[[5e-5, 1e-4], [5e-5, 6.67e-5]]")
+        seen: dict = {}
+        for v in values:
+            norm = _normalized(key, v)
+            if norm in seen:
+                raise ConfigError(f"grid.{key} lists {format_value(v)} twice; give each value once "
+                              f"(every value is a design point of its own)")
+            seen[norm] = v
     return grid
+
+
+def _normalized(key: str, value: Any) -> Any:
+    """A grid value as the parameter takes it (1 and 1.0 are one float value), hashable."""
+    from ..params import coerce_value
+
+    try:
+        value = coerce_value(key, value)
+    except ConfigError:  # reported, with its design point, when the points are validated
+        pass
+    return json.dumps(value, sort_keys=True)
 
 
 def _points(points: Any) -> list:
@@ -288,10 +404,9 @@ def _sample(sample: Any) -> SampleDesign:
 
 
 def _record(record: Any) -> tuple:
-    if isinstance(record, str):
-        record = [record]
-    if not isinstance(record, list):
-        raise ConfigError(f"record must be a list of table names, got {record!r}")
+    if not isinstance(record, list) or not all(isinstance(name, str) for name in record):
+        raise ConfigError(f"record must be a list of table names, e.g. record = [\"timeseries\"], "
+                          f"got {record!r}")
     for name in record:
         if name not in RECORDABLE:
             raise ConfigError(f"record: unknown table {name!r}; valid: {', '.join(RECORDABLE)} "

@@ -1,0 +1,260 @@
+"""How much memory a batch of runs needs, known before anything is allocated.
+
+Every engine buffer (``engine/layout.py``) has the shape ``[reps, ...]``, so its size per
+repetition is read off the buffers layout.py allocates for zero repetitions: no memory is
+used, and a buffer added to layout.py is counted without a change here. To the buffers
+come the result tables at their largest (a timeseries row every ``record_every`` ticks up
+to ``max_ticks``, the engine's sample capacity, a row per robot), counted
+``TABLE_COPIES`` times for the copies made on the way from the buffers to pandas and to
+Parquet. The estimate errs on the generous side: runs that end early use less.
+
+The limit is ``$GAMMASWARM_MEMORY_LIMIT`` (bytes, or with a unit: ``512M``, ``8G``) when
+set, else what the machine can still give: ``MemAvailable`` of ``/proc/meminfo``, or the
+cgroup's limit less its usage when that is smaller (a container, a batch job). A sweep
+gives each local worker an equal share.
+
+A batch larger than the limit runs in smaller blocks of repetitions (the results do not
+depend on the blocks); one that cannot fit even one repetition is refused with one line
+naming the estimate, the limit and the parameter that makes most of it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .params import ConfigError, Params
+
+__all__ = ["RepMemory", "rep_memory", "memory_limit", "format_bytes", "batch_reps", "check_run",
+           "ENV_LIMIT"]
+
+ENV_LIMIT = "GAMMASWARM_MEMORY_LIMIT"
+TABLE_COPIES = 3          # records copied out of the buffers, the DataFrames, Arrow/Parquet
+RUNS_ROW_BYTES = 4096     # one runs row: ~60 columns, strings as Python objects
+INT = 8                   # bytes of an int64/float64 column value or an object pointer
+SIZE_PARAMETERS = ("n_robots", "ci_window", "base_window", "record_every", "max_ticks")
+
+
+@dataclass(frozen=True)
+class RepMemory:
+    """Bytes one repetition needs: ``engine`` (buffers, freed after the batch) and
+    ``tables`` (its rows in the result, kept)."""
+
+    engine: int
+    tables: int
+
+    @property
+    def peak(self) -> int:
+        """While its batch runs: the buffers and every copy of its tables."""
+        return self.engine + TABLE_COPIES * self.tables
+
+
+def _buffer_bytes(buffers) -> int:
+    return sum(math.prod(a.shape[1:]) * a.itemsize for a in buffers)
+
+
+def _engine_bytes(p: Params, samples: bool) -> int:
+    from .engine.layout import allocate_output, allocate_state, sample_capacity_guess
+
+    try:
+        st = allocate_state(p, 0, np.zeros((0, 4), dtype=np.uint64))
+        out = allocate_output(p, 0, sample_capacity_guess(p) if samples else 0)
+    except (ValueError, OverflowError, MemoryError):  # a dimension beyond what numpy can index
+        return 2**63
+    return _buffer_bytes(st) + _buffer_bytes(out)
+
+
+def _table_bytes(p: Params, samples: bool, robots: bool) -> int:
+    from .engine.layout import sample_capacity_guess, timeseries_rows
+
+    K = p.n_areas
+    rows = RUNS_ROW_BYTES
+    rows += timeseries_rows(p) * (6 + K) * INT           # run_id point rep tick n_undecided n_k events
+    if samples:
+        rows += sample_capacity_guess(p) * 8 * INT       # run_id point rep robot area tick x from_arrival
+    if robots:
+        rows += p.n_robots * (5 + 4 * K) * INT           # run_id point rep robot opinion a_k b_k events_k visits_k
+    return rows
+
+
+_CACHE: dict = {}
+_INTEGERS: tuple[str, ...] = ()
+
+
+def _signature(p: Params, samples: bool, robots: bool) -> tuple:
+    # Buffer shapes and table rows follow from the integer parameters, the number of areas
+    # and (for samples) the sample capacity: many design points share one signature.
+    global _INTEGERS
+    if not _INTEGERS:
+        from .params import PARAMETERS
+        _INTEGERS = tuple(n for n, f in PARAMETERS.items() if isinstance(f.default, int))
+    ints = tuple(getattr(p, n) for n in _INTEGERS)
+    capacity = None
+    if samples:
+        from .engine.layout import sample_capacity_guess
+        capacity = sample_capacity_guess(p)
+    return ints, p.n_areas, samples, robots, capacity
+
+
+def rep_memory(p: Params, *, samples: bool = False, robots: bool = False) -> RepMemory:
+    """What one repetition of ``p`` needs (the reference twin keeps less state than the
+    compiled engine; the engine's figure bounds both)."""
+    key = _signature(p, samples, robots)
+    hit = _CACHE.get(key)
+    if hit is None:
+        hit = RepMemory(_engine_bytes(p, samples), _table_bytes(p, samples, robots))
+        if len(_CACHE) > 4096:
+            _CACHE.clear()
+        _CACHE[key] = hit
+    return hit
+
+
+# --- the limit -------------------------------------------------------------------------------
+
+_UNITS = {"": 1, "B": 1, "K": 2**10, "KB": 2**10, "M": 2**20, "MB": 2**20, "G": 2**30, "GB": 2**30,
+          "T": 2**40, "TB": 2**40}
+
+
+def parse_bytes(text: str) -> int:
+    """``"8G"`` -> 8 * 2**30; plain numbers are bytes."""
+    s = text.strip().upper().replace(" ", "").replace("IB", "B")
+    number = s.rstrip("KMGTB")
+    unit = s[len(number):]
+    if unit not in _UNITS:
+        raise ValueError(text)
+    value = float(number) * _UNITS[unit]
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(text)
+    return int(value)
+
+
+def _meminfo_available() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _cgroup_available() -> int | None:
+    """The cgroup's limit less its usage (v2, else v1), None when unlimited or unknown."""
+    for limit_file, usage_file in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                                   ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                                    "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+        try:
+            raw = Path(limit_file).read_text().strip()
+            if raw == "max":
+                return None
+            limit, usage = int(raw), int(Path(usage_file).read_text().strip())
+        except (OSError, ValueError):
+            continue
+        if limit >= 2**60:  # v1's "unlimited"
+            return None
+        return max(limit - usage, 0)
+    return None
+
+
+def memory_limit() -> tuple[int, str]:
+    """(bytes a batch may use, where that figure comes from)."""
+    env = os.environ.get(ENV_LIMIT)
+    if env:
+        try:
+            return parse_bytes(env), ENV_LIMIT
+        except ValueError:
+            raise ConfigError(f"{ENV_LIMIT} must be a size such as 8G or 512M, got {env!r}") from None
+    found = [(v, name) for v, name in ((_meminfo_available(), "available memory"),
+                                       (_cgroup_available(), "the cgroup's memory limit"))
+             if v is not None]
+    if not found:
+        try:
+            return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), "physical memory"
+        except (ValueError, OSError, AttributeError):
+            return 2**63, "no known limit"
+    return min(found)
+
+
+def format_bytes(n: float) -> str:
+    """1234567 -> '1.2 MB' (powers of 1024, as free(1) shows them)."""
+    if n >= 2**62:
+        return "more than any machine has"
+    for unit, size in (("TB", 2**40), ("GB", 2**30), ("MB", 2**20), ("KB", 2**10)):
+        if n >= size:
+            return f"{n / size:.1f} {unit}"
+    return f"{int(n)} B"
+
+
+# --- checks ----------------------------------------------------------------------------------
+
+def _culprit(p: Params, samples: bool, robots: bool) -> str:
+    """The size parameter that makes most of the estimate ('' when none stands out)."""
+    from .params import PARAMETERS
+
+    full = rep_memory(p, samples=samples, robots=robots).peak
+    best, saved = "", 0
+    for name in SIZE_PARAMETERS:
+        default = PARAMETERS[name].default
+        if getattr(p, name) == default:
+            continue
+        try:
+            smaller = rep_memory(p.replace(**{name: default}), samples=samples, robots=robots).peak
+        except ConfigError:
+            continue
+        if full - smaller > saved:
+            best, saved = f"{name}={getattr(p, name)}", full - smaller
+    if samples and not best:
+        return "recording samples"
+    return best if saved > full / 2 else ""
+
+
+def _too_big(what: str, need: int, limit: int, source: str, culprit: str) -> ConfigError:
+    why = f", mostly for {culprit}" if culprit else ""
+    return ConfigError(f"{what} needs about {format_bytes(need)} of memory{why}, more than the "
+                       f"{format_bytes(limit)} available ({source})")
+
+
+def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = False,
+               limit: tuple[int, str] | None = None, what: str = "one repetition") -> int:
+    """How many of ``reps`` repetitions to run in one call so that it fits the memory
+    limit (``reps`` when all fit); raise ConfigError when not even one does, or when the
+    tables of all ``reps`` (kept together in the result) do not."""
+    lim, source = limit or memory_limit()
+    m = rep_memory(p, samples=samples, robots=robots)
+    if m.peak > lim:
+        raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots))
+    if reps * m.peak <= lim:
+        return reps
+    kept = 2 * reps * m.tables  # the blocks' tables and their concatenation
+    if kept + m.peak > lim:
+        raise ConfigError(f"the tables of {reps} repetitions need about {format_bytes(kept)} of "
+                          f"memory, more than the {format_bytes(lim)} available ({source}); run "
+                          f"fewer repetitions at a time (a sweep file streams them to disk)")
+    return max(1, min(reps, (lim - kept) // m.peak))
+
+
+def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, robots: bool = False,
+                 what: str = "one repetition") -> int:
+    """Each of ``workers`` local processes' share of the memory limit; raise ConfigError
+    when a task of ``reps`` repetitions of ``p`` (the hungriest point of a sweep) cannot
+    run in it, even in smaller blocks."""
+    lim, source = memory_limit()
+    share = lim // max(workers, 1)
+    shared = f"{source}, shared by {workers} workers" if workers > 1 else source
+    try:
+        batch_reps(p, reps, samples=samples, robots=robots, limit=(share, shared), what=what)
+    except ConfigError as e:
+        hint = ""
+        if workers > 1 and rep_memory(p, samples=samples, robots=robots).peak <= lim:
+            hint = "; use fewer --workers"
+        raise ConfigError(f"{e}{hint}") from None
+    return share
+
+
+def check_run(p: Params, reps: int, *, block: int, samples: bool = False, robots: bool = False) -> None:
+    """Refuse a ``gammaswarm run`` that cannot fit in memory, before anything runs."""
+    batch_reps(p, reps, samples=samples, robots=robots)
