@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import signal
 import sys
 from typing import Callable
@@ -23,7 +24,7 @@ from typer.core import TyperGroup
 from .params import ConfigError
 from .result import OutputError
 
-__all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "install_signal_handlers",
+__all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "install_signal_handlers", "exit_interrupted",
            "OneLineErrors", "integer", "whole_number", "make_console", "one_line", "out_path"]
 
 USAGE_ERROR = 2
@@ -72,16 +73,40 @@ def _raise_interrupted(signum, frame):
     raise Interrupted(signum)
 
 
+_HARD_EXIT = False
+
+
 def install_signal_handlers() -> None:
     """Turn SIGINT, SIGTERM and SIGHUP into :class:`Interrupted` in the main thread. The
     engine never runs compiled code on the main thread (``engine.run_on_threads``), so
-    the exception is raised within a fraction of a second."""
+    the exception is raised within a fraction of a second. Called by the ``gammaswarm``
+    command, whose process then ends at once after an interrupt (:func:`exit_interrupted`)."""
+    global _HARD_EXIT
+    _HARD_EXIT = True
     for name in STOP_SIGNALS:
         if hasattr(signal, name):
             try:
                 signal.signal(getattr(signal, name), _raise_interrupted)
             except (ValueError, OSError):  # not the main thread, or not allowed here
                 pass
+
+
+def exit_interrupted(e: KeyboardInterrupt, message: str | None = None) -> None:
+    """Print ``message`` (default: what stopped us) and end with 128 + the signal number.
+    From the command line the process ends right here: every ``finally`` has run (the
+    workers are stopped, the manifest is written), and what is left are engine threads
+    still inside a compiled repetition, whose results nobody wants; waiting for them, or
+    for the interpreter's teardown, would only delay the exit."""
+    typer.echo(message or interrupt_verb(e), err=True)
+    code = interrupt_exit_code(e)
+    if _HARD_EXIT:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    raise typer.Exit(code)
 
 
 def user_errors(fn: Callable) -> Callable:
@@ -94,8 +119,7 @@ def user_errors(fn: Callable) -> Callable:
         except (ConfigError, OutputError) as e:
             fail(one_line(e))
         except KeyboardInterrupt as e:
-            typer.echo(interrupt_verb(e), err=True)
-            raise typer.Exit(interrupt_exit_code(e))
+            exit_interrupted(e)
     return wrapper
 
 

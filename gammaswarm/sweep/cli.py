@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from ..clitools import integer, interrupt_exit_code, interrupt_verb, make_console, out_path, user_errors
+from ..clitools import exit_interrupted, integer, interrupt_verb, make_console, out_path, user_errors
 
 MAX_SUMMARY_ROWS = 60
 
@@ -58,9 +58,8 @@ def sweep(
         sweep_dir = run_sweep(spec, out_dir, workers=workers, scheduler=scheduler, overwrite=overwrite,
                               reporter=reporter)
     except KeyboardInterrupt as e:
-        typer.echo(f"{interrupt_verb(e)}: finished tasks are saved in {out_dir}; run the same command "
-                   f"again to complete the sweep", err=True)
-        raise typer.Exit(interrupt_exit_code(e))
+        exit_interrupted(e, f"{interrupt_verb(e)}: finished tasks are saved in {out_dir}; run the same "
+                            f"command again to complete the sweep")
     except SweepAborted as e:
         typer.echo(f"error: {e}; finished tasks are saved in {out_dir}; run the same command again "
                    f"to complete the sweep", err=True)

@@ -224,18 +224,26 @@ class DaskBackend:
     def __init__(self, address: str | None = None, workers: int = 1, client=None,
                  memory_limit: int | None = None):
         import logging
+        import multiprocessing
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        self._before: set = set()
         self.own_client = client is None
         if client is not None:
             self.client = client
         elif address == "local":
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR,
-                                        env=dict(ONE_THREAD) | ({"GAMMASWARM_MEMORY_LIMIT": str(memory_limit)}
-                                                                if memory_limit else {}))
+            env = dict(ONE_THREAD) | ({"GAMMASWARM_MEMORY_LIMIT": str(memory_limit)} if memory_limit else {})
+            # The worker processes inherit ignored stop signals: Ctrl-C reaches the whole
+            # process group, and only this process should answer it (by closing the cluster)
+            # instead of every worker printing its tracebacks.
+            before = set(multiprocessing.active_children())
+            with _stop_signals_ignored():
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.CRITICAL,
+                                            env=env)
             self.client = Client(self.cluster)
+            self._before = before
         else:
             try:
                 self.client = Client(address, timeout="20s")
@@ -272,10 +280,44 @@ class DaskBackend:
                 submit(nxt)
 
     def close(self, abort: bool = False) -> None:
-        if self.own_client:
-            self.client.close()
+        if not abort:
+            if self.own_client:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+            return
+        # Stopped mid-sweep: the running tasks are inside compiled code and would hold up a
+        # graceful close for as long as they run. Kill our cluster's worker processes, then
+        # close what is left without waiting, and without tracebacks about the lost workers.
+        import logging
+        import multiprocessing
+
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         if self.cluster is not None:
-            self.cluster.close()
+            for proc in set(multiprocessing.active_children()) - self._before:
+                proc.kill()
+        for closing in ((self.client,) if self.own_client else ()) + ((self.cluster,) if self.cluster else ()):
+            try:
+                closing.close(timeout=2)
+            except Exception:  # a timeout or a connection already gone: nothing left to save
+                pass
+
+
+class _stop_signals_ignored:
+    """Ignore SIGINT and SIGTERM while processes are started (they inherit it)."""
+
+    def __enter__(self):
+        self.saved = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self.saved[sig] = signal.signal(sig, signal.SIG_IGN)
+            except ValueError:  # not the main thread: nothing to change
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler)
 
 
 def _check_workers(workers) -> int:
