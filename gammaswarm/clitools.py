@@ -93,13 +93,17 @@ def install_signal_handlers() -> None:
 
 def exit_interrupted(e: KeyboardInterrupt, message: str | None = None) -> None:
     """Print ``message`` (default: what stopped us) and end with 128 + the signal number.
-    From the command line the process ends right here: every ``finally`` has run (the
-    workers are stopped, the manifest is written), and what is left are engine threads
-    still inside a compiled repetition, whose results nobody wants; waiting for them, or
-    for the interpreter's teardown, would only delay the exit."""
+    From the command line, when engine threads are still inside a compiled repetition
+    (whose results nobody wants), the process ends right here, after every ``finally``
+    has run (the workers are stopped, the manifest is written): the interpreter's
+    teardown would wait seconds for them. Otherwise it exits normally, which also lets
+    multiprocessing release its semaphores."""
+    import threading
+
     typer.echo(message or interrupt_verb(e), err=True)
     code = interrupt_exit_code(e)
-    if _HARD_EXIT:
+    busy = any(t.name == "gammaswarm-engine" and t.is_alive() for t in threading.enumerate())
+    if _HARD_EXIT and busy:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()

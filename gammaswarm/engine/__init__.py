@@ -103,8 +103,9 @@ def run_on_threads(run, blocks: list, poll_s: float = 0.1) -> None:
     one call per block."""
     stop = threading.Event()
     errors: list[BaseException] = []
+    finished = [threading.Event() for _ in blocks]
 
-    def work(block):
+    def work(block, done):
         try:
             for j in range(len(block)):
                 if stop.is_set():
@@ -113,15 +114,17 @@ def run_on_threads(run, blocks: list, poll_s: float = 0.1) -> None:
         except BaseException as e:  # handed to the waiting thread
             errors.append(e)
             stop.set()
+        finally:
+            done.set()
 
-    workers = [threading.Thread(target=work, args=(b,), name="gammaswarm-engine", daemon=True)
-               for b in blocks]
-    for w in workers:
-        w.start()
+    # (Thread.join with a timeout is not used to wait: on Python 3.11, a signal handler
+    # raising inside it marks the still running thread as stopped.)
+    for block, done in zip(blocks, finished):
+        threading.Thread(target=work, args=(block, done), name="gammaswarm-engine", daemon=True).start()
     try:
-        for w in workers:
-            while w.is_alive():
-                w.join(poll_s)
+        for done in finished:
+            while not done.wait(poll_s):
+                pass
     except BaseException:
         stop.set()
         raise
