@@ -61,7 +61,10 @@ def _parquet_files(folder: Path) -> list[Path]:
 
 def _arrow_dataset(folder: Path):
     import pyarrow.dataset as pads
-    return pads.dataset([str(p) for p in _parquet_files(folder)], format="parquet")
+    # page checksums (written by gammaswarm): a damaged file fails instead of giving wrong numbers
+    fmt = pads.ParquetFileFormat(default_fragment_scan_options=pads.ParquetFragmentScanOptions(
+        page_checksum_verification=True))
+    return pads.dataset([str(p) for p in _parquet_files(folder)], format=fmt)
 
 
 def load_table(path: str | Path, table: str, columns: Sequence[str] | None = None,

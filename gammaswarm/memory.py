@@ -82,17 +82,19 @@ def _table_bytes(p: Params, samples: bool, robots: bool) -> int:
 
 
 _CACHE: dict = {}
-_INTEGERS: tuple[str, ...] = ()
+_INTEGERS = None
 
 
 def _signature(p: Params, samples: bool, robots: bool) -> tuple:
-    # Buffer shapes and table rows follow from the integer parameters, the number of areas
-    # and (for samples) the sample capacity: many design points share one signature.
+    """Buffer shapes and table rows follow from the integer parameters, the number of
+    areas and (for samples) the sample capacity: many design points share one."""
     global _INTEGERS
-    if not _INTEGERS:
+    if _INTEGERS is None:
+        from operator import attrgetter
+
         from .params import PARAMETERS
-        _INTEGERS = tuple(n for n, f in PARAMETERS.items() if isinstance(f.default, int))
-    ints = tuple(getattr(p, n) for n in _INTEGERS)
+        _INTEGERS = attrgetter(*(n for n, f in PARAMETERS.items() if isinstance(f.default, int)))
+    ints = _INTEGERS(p)
     capacity = None
     if samples:
         from .engine.layout import sample_capacity_guess
@@ -100,10 +102,12 @@ def _signature(p: Params, samples: bool, robots: bool) -> tuple:
     return ints, p.n_areas, samples, robots, capacity
 
 
-def rep_memory(p: Params, *, samples: bool = False, robots: bool = False) -> RepMemory:
+def rep_memory(p: Params, *, samples: bool = False, robots: bool = False,
+               signature: tuple | None = None) -> RepMemory:
     """What one repetition of ``p`` needs (the reference twin keeps less state than the
-    compiled engine; the engine's figure bounds both)."""
-    key = _signature(p, samples, robots)
+    compiled engine; the engine's figure bounds both). ``signature``: ``_signature(p,
+    samples, robots)`` when the caller has it already."""
+    key = signature or _signature(p, samples, robots)
     hit = _CACHE.get(key)
     if hit is None:
         hit = RepMemory(_engine_bytes(p, samples), _table_bytes(p, samples, robots))
@@ -168,8 +172,8 @@ def memory_limit() -> tuple[int, str]:
             return parse_bytes(env), ENV_LIMIT
         except ValueError:
             raise ConfigError(f"{ENV_LIMIT} must be a size such as 8G or 512M, got {env!r}") from None
-    found = [(v, name) for v, name in ((_meminfo_available(), "available memory"),
-                                       (_cgroup_available(), "the cgroup's memory limit"))
+    found = [(v, name) for v, name in ((_meminfo_available(), "MemAvailable in /proc/meminfo"),
+                                       (_cgroup_available(), "the cgroup's memory limit less its use"))
              if v is not None]
     if not found:
         try:

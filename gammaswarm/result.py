@@ -172,13 +172,33 @@ class Result:
     def to_parquet(self, out_dir: str | os.PathLike, part: str | None = None) -> Path:
         """Write each table as a file of the Parquet dataset ``out_dir/<table>/``.
 
-        Files are written under a temporary name and renamed, so a reader never sees a
-        half-written file. ``part`` names the file (default: a fresh unique name).
+        All tables or none: each is written under a temporary name first, and only when
+        every one is on disk are they renamed, so a failure (a full disk) leaves nothing
+        behind, not even the table directories it created. ``part`` names the files
+        (default: a fresh unique name).
         """
         out = Path(out_dir)
         part = part or f"part-{uuid.uuid4().hex[:12]}"
-        for name, df in self.tables().items():
-            write_table_atomic(df, out / name / f"{part}.parquet")
+        made = [d for d in (*reversed(out.parents), out, *(out / name for name in self.tables()))
+                if not d.exists()]
+        staged: list[tuple[Path, Path]] = []
+        renamed: list[Path] = []
+        try:
+            for name, df in self.tables().items():
+                final = out / name / f"{part}.parquet"
+                staged.append((stage_table(df, final), final))
+            for tmp, final in staged:
+                os.replace(tmp, final)
+                renamed.append(final)
+        except BaseException:
+            for path in [tmp for tmp, _ in staged] + renamed:
+                path.unlink(missing_ok=True)
+            for d in reversed(made):
+                try:
+                    d.rmdir()  # only if empty: what was there before stays
+                except OSError:
+                    pass
+            raise
         return out
 
 

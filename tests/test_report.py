@@ -312,6 +312,36 @@ def test_bad_input_is_one_line_and_exit_code_2(run_dirs, tmp_path):
     assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())
 
 
+def test_a_damaged_table_writes_nothing_and_keeps_the_previous_report(sweep_dir, tmp_path):
+    import shutil
+    data = tmp_path / "data"
+    shutil.copytree(sweep_dir, data)
+    figdir = tmp_path / "figs"
+    assert cli("report", data, "--out", figdir, "--quiet").exit_code == 0
+    before = {p.name: p.read_bytes() for p in figdir.iterdir()}
+    victim = sorted((data / "timeseries").iterdir())[-1]  # read after the first figures
+    victim.write_bytes(victim.read_bytes()[:-300] + b"PAR1")
+    one_line_error(cli("report", data, "--out", figdir), "cannot read")
+    assert {p.name: p.read_bytes() for p in figdir.iterdir()} == before
+    fresh = tmp_path / "new" / "figs"
+    one_line_error(cli("report", data, "--out", fresh), "cannot read")
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_partial_sweep_is_reported_with_a_warning_on_the_console(sweep_dir, tmp_path):
+    import shutil
+    data = tmp_path / "data"
+    shutil.copytree(sweep_dir, data)
+    manifest = json.loads((data / "manifest.json").read_text())
+    (data / "manifest.json").write_text(json.dumps(manifest | {"complete": False}))
+    first = sorted((data / "runs").iterdir())[0]
+    first.unlink()
+    for quiet in ([], ["--quiet"]):
+        result = cli("report", data, "--out", tmp_path / "figs", *quiet)
+        assert result.exit_code == 0, result.output
+        assert "warning: the sweep is not complete: 28 of 32 runs are on disk" in result.stderr
+
+
 # --- analysis ---------------------------------------------------------------------------
 
 def test_design_keys_drop_what_the_others_determine():

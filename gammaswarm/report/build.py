@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -189,12 +192,37 @@ def make_report(dataset: str | Path | ga.Dataset, out: str | Path | None = None,
                               f"{runs['run_id'].iloc[0]})")
     out = Path(out) if out is not None else ds.path / "report"
     check_writable(out)
+    made = [d for d in (*reversed(out.parents), out) if not d.exists()]
     try:
         out.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".tmp-report-", dir=out))
     except OSError as e:
         raise OutputError(f"cannot write to {out}: {e.strerror or e}") from None
-    _clean_previous(out)
-    w = _Writer(out, dpi)
+    # Everything is made in a hidden staging directory and moved into place only when
+    # the whole report is done: an error half-way (a damaged table) leaves nothing new,
+    # and the previous report stays as it was.
+    try:
+        rep = _build(ds, out, stage, algorithm, run_id, resimulate, inset_ticks, dpi)
+        _clean_previous(out)
+        for name in rep.files:
+            os.replace(stage / name, out / name)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        for d in reversed(made):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+        raise
+    shutil.rmtree(stage, ignore_errors=True)
+    return rep
+
+
+def _build(ds: ga.Dataset, out: Path, stage: Path, algorithm, run_id, resimulate, inset_ticks,
+           dpi) -> Report:
+    runs = ds.runs
+    algorithms = ga.algorithm_order(runs["algorithm"])
+    w = _Writer(stage, dpi)
 
     keys = ds.design_keys
     settings = _settings(runs)

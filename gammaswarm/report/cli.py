@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from ..cli import user_errors
+from ..clitools import integer, out_path, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -18,8 +18,8 @@ def register(app: typer.Typer) -> None:
 def report(
     directory: Path = typer.Argument(..., metavar="DIR",
                                      help="dataset written by `gammaswarm run --out` or `gammaswarm sweep`"),
-    out: Optional[Path] = typer.Option(None, "--out", metavar="FIGDIR",
-                                       help="where to write report.md, the PNGs and CSVs (default DIR/report)"),
+    out: Optional[str] = typer.Option(None, "--out", metavar="FIGDIR",
+                                      help="where to write report.md, the PNGs and CSVs (default DIR/report)"),
     algorithm: Optional[str] = typer.Option(None, "--algorithm",
                                             help="algorithm of the typical run in the interarrival "
                                                  "histograms (default dmmd if present, else the first)"),
@@ -30,7 +30,7 @@ def report(
                                          "(same seed) with samples for the histograms"),
     inset_ticks: float = typer.Option(3e6, "--inset-ticks",
                                       help="span of the accuracy-over-time inset (ticks; 0: none)"),
-    dpi: int = typer.Option(130, "--dpi", help="resolution of the PNG figures"),
+    dpi: int = typer.Option(130, "--dpi", parser=integer(), metavar="INTEGER", help="resolution of the PNG figures"),
     quiet: bool = typer.Option(False, "--quiet", help="print only the path of report.md"),
 ) -> None:
     """Make the paper's figures (PNG) and a Markdown summary (report.md) of a dataset."""
@@ -44,8 +44,10 @@ def report(
         raise ConfigError(f"--dpi must be in 20..1000, got {dpi}")
     if inset_ticks < 0:
         raise ConfigError(f"--inset-ticks must be >= 0, got {inset_ticks:g}")
-    rep = make_report(directory, out, algorithm=algorithm, run_id=run, resimulate=resimulate,
+    rep = make_report(directory, out_path(out), algorithm=algorithm, run_id=run, resimulate=resimulate,
                       inset_ticks=inset_ticks or None, dpi=dpi)
+    for note in rep.dataset.notes:  # e.g. a sweep that is not complete
+        typer.echo(f"warning: {note}", err=True)
     if quiet:
         typer.echo(str(rep.out / "report.md"))
         return

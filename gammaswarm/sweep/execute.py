@@ -345,7 +345,7 @@ def memory_plan(spec: SweepSpec, workers: int, scheduler: str | None = None,
     point = spec.points[spec.rep_peak_point]
     return worker_share(point.params, min(spec.block, spec.reps), workers,
                         samples="samples" in spec.record, robots="robots" in spec.record,
-                        what=f"design point {point.index} ({point.label}): one repetition")
+                        what=f"{spec.source}: design point {point.index} ({point.label}): one repetition")
 
 
 # --- the sweep ----------------------------------------------------------------------

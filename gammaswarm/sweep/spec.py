@@ -19,6 +19,7 @@ import hashlib
 import json
 import math
 import tomllib
+from operator import attrgetter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +39,9 @@ TOP_KEYS = ("description", "base", "reps", "seed", "max_ticks", "block", "record
             "grid", "points", "sample")
 SAMPLE_KEYS = ("method", "n", "seed", "ranges", "log")
 FORMAT = "gammaswarm-sweep/1"
+# Every design point is validated (and hashed) before anything runs, about 30 us each: a
+# larger design would take minutes before the first task, and a sweep of it years.
+MAX_POINTS = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -238,6 +242,11 @@ def _parse(data: dict, source: str) -> SweepSpec:
     points_list = _points(data["points"]) if "points" in data else None
     sample = _sample(data["sample"]) if "sample" in data else None
 
+    n_points = (math.prod(len(v) for v in grid.values()) if grid else 1) * \
+        (len(points_list) if points_list else 1) * (sample.n if sample else 1)
+    if n_points > MAX_POINTS:
+        raise ConfigError(f"the design has {n_points:,} points, more than {MAX_POINTS:,} (each is "
+                          f"validated before anything runs); split the sweep into several files")
     check_disjoint({"grid": [dict.fromkeys(grid)] if grid else [],
                     "points": points_list or [],
                     "sample": [dict.fromkeys(sample.ranges)] if sample else []})
@@ -264,6 +273,7 @@ def _validate_points(spec: SweepSpec) -> dict:
     digest = hashlib.sha256()
     digest.update((head[:-1] + ',"points":[').encode())
     names = tuple(PARAMETERS)
+    get_all = attrgetter(*names)
     max_areas, peak, peak_point, tables = 0, -1, 0, 0
     seen: set = set()
     for index in range(len(design)):
@@ -277,12 +287,12 @@ def _validate_points(spec: SweepSpec) -> dict:
                 seen.add(signature)
         except ConfigError as e:
             raise ConfigError(f"design point {index} ({design_label(overrides)}): {e}") from None
-        values = {n: getattr(params, n) for n in names}
+        values = dict(zip(names, get_all(params)))
         values["rates"] = list(params.rates)
         digest.update(((b"," if index else b"")
                        + json.dumps(values, sort_keys=True, separators=(",", ":")).encode()))
         max_areas = max(max_areas, params.n_areas)
-        m = rep_memory(params, samples=samples, robots=robots)
+        m = rep_memory(params, samples=samples, robots=robots, signature=signature)
         if m.peak > peak:
             peak, peak_point = m.peak, index
         tables = max(tables, m.tables)
