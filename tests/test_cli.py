@@ -87,3 +87,91 @@ def test_module_entry_point_exit_code():
     r = subprocess.run([sys.executable, "-m", "gammaswarm", "run", "--set", "bogus=1"],
                        capture_output=True, text=True, env=os.environ | {"COLUMNS": "200"})
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "bogus" in r.stderr
+
+
+def test_version():
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0 and r.output.strip() == f"gammaswarm {gs.__version__}"
+
+
+def test_usage_errors_are_one_line_from_the_installed_command():
+    for args in (["run", "--bogus"], ["run", "--reps", "x"], ["sweep"], ["nothing"]):
+        r = subprocess.run([sys.executable, "-m", "gammaswarm", *args], capture_output=True, text=True,
+                           env=os.environ | {"COLUMNS": "40"})
+        assert r.returncode == 2 and r.stdout == "", (args, r.stdout, r.stderr)
+        assert r.stderr.startswith("error: ") and r.stderr.count("\n") == 1, (args, r.stderr)
+
+
+def test_only_the_options_given_override_a_preset(tmp_path, monkeypatch):
+    """A preset (or algorithm) layer may set termination and max_ticks; run's options
+    override it only when typed."""
+    from gammaswarm.cli import run_overrides
+    from gammaswarm.params import PRESETS
+    assert run_overrides() == {}
+    assert run_overrides(termination="none", sets=["ci_window=3"]) == {"termination": "none", "ci_window": 3}
+    monkeypatch.setitem(PRESETS, "paper", PRESETS["paper"] | {"termination": "opinion", "max_ticks": 7000})
+    small = [a for a in SMALL if a not in ("--max-ticks", "20000")]
+    for extra, termination, max_ticks in (([], "opinion", 7000),
+                                          (["--termination", "none", "--max-ticks", "5000"], "none", 5000)):
+        out = tmp_path / f"out{len(extra)}"
+        r = invoke("--preset", "paper", "--reps", "2", *small, *extra, "--out", str(out), "--quiet")
+        assert r.exit_code == 0, r.output
+        runs = pd.read_parquet(out / "runs")
+        assert set(runs["termination"]) == {termination} and set(runs["max_ticks"]) == {max_ticks}
+        assert set(runs["ci_window"]) == {0}  # the rest of the preset still applies
+
+
+def test_one_integer_rule_whole_floats_are_integers(tmp_path):
+    """1e1 is the integer 10 wherever an integer is expected; 2.5 is refused (test_fuzz)."""
+    r = invoke("--reps", "1e1", "--seed", "2.0", *SMALL, "--set", "n_robots=6.0", "--out", str(tmp_path / "o"),
+               "--quiet")
+    assert r.exit_code == 0, r.output
+    runs = pd.read_parquet(tmp_path / "o" / "runs")
+    assert len(runs) == 10 and set(runs["n_robots"]) == {6} and set(runs["seed"]) == {2}
+
+
+def test_run_out_is_checked_by_writing_before_anything_runs(tmp_path, monkeypatch):
+    """The up-front check creates and removes a probe (permission bits alone do not tell,
+    e.g. for root on /sys); nothing is left behind, and --out '' is refused."""
+    import gammaswarm.cli as cli_module
+    calls = []
+    monkeypatch.setattr(cli_module, "_simulate_with_progress", lambda *a: calls.append(a))
+    for out in ("", str(tmp_path / "f" / "x")):
+        (tmp_path / "f").write_text("a file")
+        r = invoke(*SMALL, "--out", out)
+        assert r.exit_code == 2 and r.output.startswith("error: "), r.output
+    assert calls == []
+    out = tmp_path / "new" / "deep"
+    from gammaswarm.result import check_writable
+    check_writable(out)
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_failed_write_leaves_nothing(tmp_path, monkeypatch):
+    import gammaswarm.result as result_module
+    res = gs.simulate(gs.make_params(max_ticks=2000, n_robots=4), reps=2, samples=True)
+    real = result_module._write_parquet
+    written = []
+
+    def fail_third(df, tmp, metadata):
+        written.append(tmp)
+        if len(written) == 3:
+            raise OSError(28, "No space left on device")
+        real(df, tmp, metadata)
+
+    monkeypatch.setattr(result_module, "_write_parquet", fail_third)
+    out = tmp_path / "a" / "out"
+    with pytest.raises(gs.OutputError, match="No space left on device"):
+        res.to_parquet(out)
+    assert not (tmp_path / "a").exists()
+
+
+def test_output_off_a_terminal_is_not_wrapped(tmp_path, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "40")
+    out = tmp_path / ("a_rather_long_directory_name_" * 4) / "out"
+    r = invoke("--reps", "2", *SMALL, "--out", str(out))
+    assert r.exit_code == 0, r.output
+    lines = r.output.splitlines()
+    assert any(line.startswith("gammaswarm run: dmmd, env custom") and line.endswith("preset literal")
+               for line in lines), lines
+    assert f"wrote {out}/runs, {out}/timeseries" in lines

@@ -272,11 +272,16 @@ def test_command_line_run_prints_progress_and_summary(tmp_path):
     _register_subcommands()
     spec_file = write(tmp_path, MIXED.replace("reps = 6", "reps = 2"))
     out = tmp_path / "out"
-    result = CliRunner().invoke(app, ["sweep", str(spec_file), "--out", str(out), "--workers", "1"])
+    result = CliRunner().invoke(app, ["sweep", str(spec_file), "--out", str(out), "--workers", "1"],
+                                env={"COLUMNS": "40"})
     assert result.exit_code == 0, result.output
     assert "4 points x 2 reps = 8 runs in 4 tasks (0 already done)" in result.stderr
     assert "4/4 tasks" in result.stderr and "8/8 runs" in result.stderr
     assert "4 design points, 8 runs" in result.stdout and "baseline" in result.stdout
+    # off a terminal nothing is wrapped, whatever the width and the length of the paths
+    assert f"4 design points, 8 runs in {out}" in result.stdout.splitlines()
+    assert ("accuracy: mean; end: median end tick; t/o: runs that hit max_ticks; events: median "
+            "events observed") in result.stdout.splitlines()
     again = CliRunner().invoke(app, ["sweep", str(spec_file), "--out", str(out), "--quiet"])
     assert again.exit_code == 0 and "all done already" in again.stderr
 

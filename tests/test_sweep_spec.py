@@ -222,3 +222,51 @@ def test_dry_run_lists_points_and_writes_nothing(tmp_path, cli):
     assert result.exit_code == 0, result.output
     assert "16 design points" in result.stdout and "dmmd_high_prior" in result.stdout
     assert not out.exists()
+    assert "memory: a repetition needs up to" in result.stdout
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + ("reps = 2\n" + BASE).encode())
+    assert load_spec(path).reps == 2
+
+
+def test_design_points_are_built_on_demand(tmp_path):
+    """A large design is validated and hashed in one pass without holding its points: the
+    index arithmetic gives the same points, in the same order, as the full product."""
+    import tracemalloc
+    from gammaswarm.sweep.dataset import count_tasks, iter_tasks
+    grid = {"prior_b": [float(i + 1) for i in range(100)], "c_diss": [float(i + 1) for i in range(100)]}
+    tracemalloc.start()
+    spec = parse_spec({"reps": 3, "block": 2, "grid": grid, "base": {"n_robots": 5}})
+    n_tasks = count_tasks(spec)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert len(spec.points) == 10_000 and n_tasks == 20_000
+    # the points held as Params (as before) take ~19 MB; built on demand, a few KB
+    assert peak < 2**20, f"{peak / 2**20:.1f} MB"
+    combos = list(itertools.product(grid["prior_b"], grid["c_diss"]))
+    for i in (0, 1, 99, 100, 1_234, 9_999):
+        p = spec.points[i]
+        assert (p.params.prior_b, p.params.c_diss) == combos[i] and p.index == i
+    assert [p.index for p in spec.points[-3:]] == [9_997, 9_998, 9_999]
+    first = next(iter_tasks(spec))
+    assert (first.point, first.first_rep, first.reps) == (0, 0, 2)
+
+
+def test_a_plan_of_a_billion_repetitions_stays_lazy(tmp_path, cli):
+    import time
+    import tracemalloc
+    from gammaswarm.sweep.dataset import count_tasks, iter_tasks
+    t0 = time.perf_counter()
+    tracemalloc.start()
+    spec = parse_spec({"reps": 10**9, "base": {"n_robots": 5}})
+    assert count_tasks(spec) == 10**9 // 64 and count_tasks(spec, {0: [(0, 640)]}) == 10**9 // 64 - 10
+    tasks = iter_tasks(spec, {0: [(64, 128)]})
+    assert [(t.first_rep, t.reps) for t in itertools.islice(tasks, 3)] == [(0, 64), (128, 64), (192, 64)]
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 5 * 2**20 and time.perf_counter() - t0 < 5
+    result = cli("sweep", write(tmp_path, "reps = 1_000_000_000\n" + BASE), "--out", tmp_path / "o",
+                 "--dry-run")
+    assert result.exit_code == 0 and "in 15625000 tasks" in result.stdout, result.output

@@ -13,6 +13,7 @@ import typer
 from ..clitools import exit_interrupted, integer, interrupt_verb, make_console, out_path, user_errors
 
 MAX_SUMMARY_ROWS = 60
+SUMMARY_BYTES_PER_RUN = 200  # six columns of the runs table read back, in pandas, grouped
 
 
 def register(app: typer.Typer) -> None:
@@ -64,6 +65,11 @@ def sweep(
         typer.echo(f"error: {e}; finished tasks are saved in {out_dir}; run the same command again "
                    f"to complete the sweep", err=True)
         raise typer.Exit(1)
+    from ..memory import memory_limit
+    if spec.n_runs * SUMMARY_BYTES_PER_RUN > memory_limit()[0] // 2:
+        print(f"{spec.n_runs} runs in {sweep_dir.out}: too many to summarize here; read "
+              f"{sweep_dir.out}/runs (docs/sweeps.md shows how)")
+        return
     _print_summary(spec, summarize(out_dir, spec), sweep_dir.out)
 
 
@@ -92,8 +98,8 @@ class RichReporter:
 
         self.console = make_console(stderr=True)
         for note in notes:
-            self.console.print(f"note: {note}")
-        self.console.print(_header(spec, out, backend, tasks_total, tasks_done))
+            self.console.print(f"note: {note}", markup=False)
+        self.console.print(_header(spec, out, backend, tasks_total, tasks_done), markup=False)
         self.progress = Progress(
             TextColumn("[bold]sweep"), BarColumn(),
             TextColumn("{task.fields[tasks]}/{task.fields[tasks_total]} tasks"),
@@ -171,7 +177,7 @@ def _print_design(spec, n_tasks: int, share: int | None, workers: int | None) ->
               f"(design point {spec.rep_peak_point})")
     if share is not None:
         memory += f"; {format_bytes(share)} available to each of {workers} worker{'s' if workers > 1 else ''}"
-    console.print(memory)
+    console.print(memory, markup=False)
 
 
 def _print_table(make_table, title: str | None = None, caption: str | None = None) -> "Console":
@@ -187,10 +193,10 @@ def _print_table(make_table, title: str | None = None, caption: str | None = Non
     if console.is_terminal:
         table.title, table.caption = title, caption
     elif title:
-        console.print(title)
+        console.print(title, markup=False)
     console.print(table)
     if caption and not console.is_terminal:
-        console.print(caption)
+        console.print(caption, markup=False)
     return console
 
 
@@ -224,7 +230,7 @@ def _print_summary(spec, summary, out: Path) -> None:
                 "events: median events observed")
     if len(summary) > MAX_SUMMARY_ROWS:
         console.print(f"... {len(summary) - MAX_SUMMARY_ROWS} more points: read {out}/runs "
-                      f"(docs/sweeps.md shows how)")
+                      f"(docs/sweeps.md shows how)", markup=False)
 
 
 def _compact(v: float) -> str:
