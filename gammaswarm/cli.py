@@ -51,16 +51,16 @@ def collect_overrides(sets: Optional[List[str]]) -> dict:
 @app.command(epilog=_params_epilog())
 @user_errors
 def run(
-    algorithm: Optional[str] = typer.Option(None, help=f"one of {', '.join(ALGORITHM_NAMES)} [default: dmmd]"),
+    algorithm: Optional[str] = typer.Option(None, help=f"one of {', '.join(ALGORITHM_NAMES)} (default dmmd)"),
     env: Optional[str] = typer.Option(None, help=f"one of {', '.join(ENVIRONMENTS)}, or custom with "
-                                      f"--set rates=[...] [default: easy]"),
-    preset: Optional[str] = typer.Option(None, help="reading of the paper: literal or paper [default: literal]"),
-    termination: Optional[str] = typer.Option(None, help="consensus, opinion, or none [default: consensus]"),
+                                      f"--set rates=[...] (default easy)"),
+    preset: Optional[str] = typer.Option(None, help="reading of the paper: literal or paper (default literal)"),
+    termination: Optional[str] = typer.Option(None, help="consensus, opinion, or none (default consensus)"),
     reps: int = typer.Option(64, parser=integer(1), metavar="INTEGER", help="number of repetitions"),
     seed: int = typer.Option(1, parser=integer(0), metavar="INTEGER",
                              help="random seed (>= 0); repetition r uses SeedSequence(seed, (0, r))"),
     max_ticks: Optional[int] = typer.Option(None, "--max-ticks", parser=integer(), metavar="INTEGER",
-                                            help="cap on run length in ticks [default: 10000000]"),
+                                            help="cap on run length in ticks (default 10000000)"),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="override any parameter: key=value (repeatable)"),
     out: Optional[str] = typer.Option(None, metavar="DIR",
                                       help="write runs/ and timeseries/ Parquet datasets here"),
