@@ -212,8 +212,19 @@ def _list(name: str, value: Any, what: str) -> list:
 
 
 def _per_area(name: str, value: Any, meta: Mapping) -> tuple:
-    out = tuple(_bounded(name, _number(name, x, "every entry"), meta)
-                for x in _list(name, value, "a list of numbers, one per area"))
+    items = _list(name, value, "a list of numbers")
+    if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in items):
+        raise ConfigError(f"{name} must be a list of numbers, got {value!r}")
+    out = []
+    for x in items:
+        try:
+            if not math.isfinite(x):
+                raise ConfigError("")
+            out.append(_bounded(name, float(x), meta))
+        except ConfigError:
+            raise ConfigError(f"{name} must be finite and {'>' if meta['lo_open'] else '>='} {meta['lo']}, "
+                              f"got {x!r}") from None
+    out = tuple(out)
     if len(out) < 2:
         raise ConfigError(f"{name} needs at least two areas, got {len(out)}")
     return out
@@ -282,6 +293,12 @@ def _coerce(name: str, value: Any) -> Any:
             raise ConfigError(f"{name} must be one of {', '.join(meta['choices'])}; got {value!r}")
         return value
     return _bounded(name, value, meta)
+
+
+def coerce_value(name: str, value: Any) -> Any:
+    """``value`` as parameter ``name`` takes it (validated alone, without the other
+    parameters); raises ConfigError."""
+    return _coerce(name, value)
 
 
 def unknown_key_error(key: str, valid: list[str] | None = None) -> ConfigError:

@@ -7,9 +7,13 @@ tables, in the sweep's schema, are written as soon as it finishes: by the worker
 on this machine, by this process for Dask tasks (a cluster needs no shared filesystem).
 A bounded number of tasks is in flight, so memory stays flat whatever the sweep's size.
 
-Local workers write their own files and send back only a few bytes: a pipe write that
-small is atomic, so a worker killed at any moment never leaves half a message in the
-pool's result pipe (on which ``ProcessPoolExecutor`` would wait forever).
+Local workers write their own files, under temporary names, and send back only those
+names: a pipe write that small is atomic, so a worker killed at any moment never leaves
+half a message in the pool's result pipe (on which ``ProcessPoolExecutor`` would wait
+forever). The sweep process renames the files into place, so only a live sweep adds a
+task. A worker exits by itself within a second of the sweep process's death, however it
+died (``kill -9`` included): it watches a pipe whose write end only the sweep process
+holds (``multiprocessing.parent_process().sentinel``) and the parent's pid.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -26,7 +31,8 @@ from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
 from ..system import usable_cores
-from .dataset import SweepDir, Task, conform_table, design_columns, plan_tasks, write_task_files
+from .dataset import (SweepDir, Task, conform_table, count_tasks, design_columns, iter_tasks,
+                      stage_task_files)
 from .spec import SweepSpec
 
 __all__ = ["TaskInput", "TaskOutput", "run_task", "run_sweep", "Reporter", "SweepAborted",
@@ -48,14 +54,16 @@ class TaskInput:
     record: tuple
     max_areas: int
     extra: dict          # constant columns for the non-runs tables
-    out: str | None      # the worker writes the task's files there; None: send them back
+    out: str | None      # the worker stages the task's files there; None: send them back
+    spec_hash: str = ""  # written into every file's footer
 
 
 @dataclass
 class TaskOutput:
     task: Task
-    tables: dict | None   # table name -> DataFrame in the sweep's schema; None: written
+    tables: dict | None   # table name -> DataFrame in the sweep's schema; None: staged
     wall_s: float
+    staged: dict | None = None  # table name -> temporary file name, for the sweep to publish
 
 
 def run_task(inp: TaskInput) -> TaskOutput:
@@ -71,8 +79,8 @@ def run_task(inp: TaskInput) -> TaskOutput:
     for name in inp.record:
         tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
     if inp.out is not None:
-        write_task_files(Path(inp.out), t, tables)
-        tables = None
+        staged = stage_task_files(Path(inp.out), t, tables, inp.spec_hash)
+        return TaskOutput(t, None, time.perf_counter() - t0, staged)
     return TaskOutput(t, tables, time.perf_counter() - t0)
 
 
@@ -91,10 +99,45 @@ def _worker_task(inp: TaskInput) -> TaskOutput:
     return run_task(inp)
 
 
-def _init_process_worker() -> None:
-    # Ctrl-C reaches the whole process group; the parent alone handles it (and stops us).
+def _init_process_worker(parent_pid: int, memory_limit: int | None = None) -> None:
+    # Ctrl-C and a batch scheduler's SIGTERM reach the whole process group; the sweep
+    # process alone handles them (and stops us).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     limit_threads()
+    if memory_limit is not None:  # this worker's share of the machine (gammaswarm/memory.py)
+        os.environ["GAMMASWARM_MEMORY_LIMIT"] = str(memory_limit)
+    watch_parent(parent_pid)
+
+
+def watch_parent(parent_pid: int, poll_s: float = 0.5) -> threading.Thread:
+    """End this process as soon as the process that started it is gone, even when that
+    one had no chance to clean up (``kill -9``, out-of-memory killer). A daemon thread
+    waits on the multiprocessing parent sentinel (a pipe whose write end only the parent
+    holds: it reads end-of-file once the parent is dead) and also checks the parent pid."""
+    import multiprocessing
+    from multiprocessing.connection import wait as wait_ready
+
+    parent = multiprocessing.parent_process()
+    sentinel = parent.sentinel if parent is not None else None
+
+    def watch():
+        while True:
+            if sentinel is not None:
+                try:
+                    if wait_ready([sentinel], timeout=poll_s):
+                        break
+                except OSError:
+                    time.sleep(poll_s)
+            else:
+                time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                break
+        os._exit(70)  # no cleanup: nothing of ours is published, the sweep is gone
+
+    thread = threading.Thread(target=watch, name="gammaswarm-watch-parent", daemon=True)
+    thread.start()
+    return thread
 
 
 def default_workers() -> int:
@@ -122,7 +165,7 @@ class ProcessBackend:
 
     local_files = True
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, memory_limit: int | None = None):
         import multiprocessing
 
         # checks the compiled-kernel cache against the engine sources once, here,
@@ -133,7 +176,8 @@ class ProcessBackend:
         self.description = f"{workers} local processes"
         self.executor = ProcessPoolExecutor(max_workers=workers,
                                             mp_context=multiprocessing.get_context("spawn"),
-                                            initializer=_init_process_worker)
+                                            initializer=_init_process_worker,
+                                            initargs=(os.getpid(), memory_limit))
 
     def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
         items = iter(items)
@@ -178,19 +222,29 @@ class DaskBackend:
 
     local_files = False
 
-    def __init__(self, address: str | None = None, workers: int = 1, client=None):
+    def __init__(self, address: str | None = None, workers: int = 1, client=None,
+                 memory_limit: int | None = None):
         import logging
+        import multiprocessing
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        self._before: set = set()
         self.own_client = client is None
         if client is not None:
             self.client = client
         elif address == "local":
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR,
-                                        env=dict(ONE_THREAD))
+            env = dict(ONE_THREAD) | ({"GAMMASWARM_MEMORY_LIMIT": str(memory_limit)} if memory_limit else {})
+            # The worker processes inherit ignored stop signals: Ctrl-C reaches the whole
+            # process group, and only this process should answer it (by closing the cluster)
+            # instead of every worker printing its tracebacks.
+            before = set(multiprocessing.active_children())
+            with _stop_signals_ignored():
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.CRITICAL,
+                                            env=env)
             self.client = Client(self.cluster)
+            self._before = before
         else:
             try:
                 self.client = Client(address, timeout="20s")
@@ -227,10 +281,44 @@ class DaskBackend:
                 submit(nxt)
 
     def close(self, abort: bool = False) -> None:
-        if self.own_client:
-            self.client.close()
+        if not abort:
+            if self.own_client:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+            return
+        # Stopped mid-sweep: the running tasks are inside compiled code and would hold up a
+        # graceful close for as long as they run. Kill our cluster's worker processes, then
+        # close what is left without waiting, and without tracebacks about the lost workers.
+        import logging
+        import multiprocessing
+
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         if self.cluster is not None:
-            self.cluster.close()
+            for proc in set(multiprocessing.active_children()) - self._before:
+                proc.kill()
+        for closing in ((self.client,) if self.own_client else ()) + ((self.cluster,) if self.cluster else ()):
+            try:
+                closing.close(timeout=2)
+            except Exception:  # a timeout or a connection already gone: nothing left to save
+                pass
+
+
+class _stop_signals_ignored:
+    """Ignore SIGINT and SIGTERM while processes are started (they inherit it)."""
+
+    def __enter__(self):
+        self.saved = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self.saved[sig] = signal.signal(sig, signal.SIG_IGN)
+            except ValueError:  # not the main thread: nothing to change
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler)
 
 
 def _check_workers(workers) -> int:
@@ -240,10 +328,25 @@ def _check_workers(workers) -> int:
     return workers
 
 
-def make_backend(workers: int, scheduler: str | None, client=None):
+def make_backend(workers: int, scheduler: str | None, client=None, memory_limit: int | None = None):
     if client is not None or scheduler:
-        return DaskBackend(scheduler, workers, client)
-    return SerialBackend() if workers == 1 else ProcessBackend(workers)
+        return DaskBackend(scheduler, workers, client, memory_limit=memory_limit)
+    return SerialBackend() if workers == 1 else ProcessBackend(workers, memory_limit)
+
+
+def memory_plan(spec: SweepSpec, workers: int, scheduler: str | None = None,
+                client=None) -> int | None:
+    """Each local worker's share of the machine's memory (None for a remote cluster,
+    whose workers check their own); raise ConfigError, before anything is written, when
+    a task of the hungriest design point cannot run in it."""
+    from ..memory import worker_share
+
+    if client is not None or (scheduler and scheduler != "local"):
+        return None
+    point = spec.points[spec.rep_peak_point]
+    return worker_share(point.params, min(spec.block, spec.reps), workers,
+                        samples="samples" in spec.record, robots="robots" in spec.record,
+                        events="events" in spec.record, what=f"{spec.source}: design point {point.index} ({point.label}): one repetition")
 
 
 # --- the sweep ----------------------------------------------------------------------
@@ -266,16 +369,19 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
     disk. Rerunning after any interruption completes only the missing tasks."""
     reporter = reporter or Reporter()
     workers = _check_workers(workers)
+    local_workers = min(workers, count_tasks(spec))
+    share = memory_plan(spec, local_workers, scheduler, client)
     sweep_dir = SweepDir(out, spec)
     fresh = not sweep_dir.out.exists()
     done = sweep_dir.open(overwrite=overwrite)
-    tasks = plan_tasks(spec, done)
-    sweep_dir.begin(tasks_total=sweep_dir.tasks_done + len(tasks))
+    n_tasks = count_tasks(spec, done)
+    sweep_dir.begin(tasks_total=sweep_dir.tasks_done + n_tasks)
     complete = False
     backend = None
     try:
         try:
-            backend = make_backend(min(workers, len(tasks)), scheduler, client) if tasks else None
+            backend = (make_backend(min(workers, n_tasks), scheduler, client,
+                                    share if local_workers > 1 else None) if n_tasks else None)
         except BaseException:
             if fresh:  # e.g. no scheduler at that address: leave nothing behind
                 sweep_dir.close(complete=False)
@@ -289,10 +395,11 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
             target = str(sweep_dir.out) if backend.local_files else None
             inputs = (TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
                                 engine=spec.engine, record=spec.record, max_areas=max_areas,
-                                extra=design_columns(spec, task.point), out=target)
-                      for task in tasks)
+                                extra=design_columns(spec, task.point), out=target,
+                                spec_hash=spec.hash)
+                      for task in iter_tasks(spec, done))
             for result in backend.map_unordered(inputs):
-                sweep_dir.task_done(result.task, result.tables)
+                sweep_dir.task_done(result.task, result.tables, result.staged)
                 reporter.task_done(result.task, result.wall_s)
         complete = True
     finally:
