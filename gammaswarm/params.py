@@ -35,9 +35,11 @@ class ConfigError(ValueError):
 
 
 def _p(default: Any, help: str, kind: str | None = None, choices: tuple[str, ...] = (), lo=None,
-       lo_open: bool = False, hi=None, hi_open: bool = False) -> Any:
+       lo_open: bool = False, hi=None, hi_open: bool = False, follows: str | None = None) -> Any:
+    """A parameter field. ``follows``: the name of another parameter whose value this one
+    takes when it is not set explicitly (by a preset, an algorithm or the user)."""
     meta = {"help": help, "kind": kind, "choices": choices, "lo": lo, "lo_open": lo_open,
-            "hi": hi, "hi_open": hi_open}
+            "hi": hi, "hi_open": hi_open, "follows": follows}
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -73,6 +75,9 @@ class Params:
     ci_window: int = _p(10, "ring buffer of own samples (visits for exposure); 0 keeps all", lo=0)
     ci_level: float = _p(0.95, "level of the equal-tailed credible interval", lo=0, lo_open=True,
                          hi=1, hi_open=True)
+    separation_level: float = _p(0.95, "level of the intervals of the opinion (separation) test; "
+                                 "ci_level still sets t_obs and t_diss", lo=0, lo_open=True, hi=1,
+                                 hi_open=True, follows="ci_level")
     # --- dissemination -----------------------------------------------------------
     c_diss: float = _p(500.0, "t_diss = min(c_diss / (w + diss_offset), t_diss_max)", lo=0, lo_open=True)
     diss_offset: float = _p(0.2, "offset added to the scaled CI width w", lo=0, lo_open=True)
@@ -85,18 +90,26 @@ class Params:
                              hi_open=True)
     # --- choosing where to go ----------------------------------------------------
     warmup_samples: int = _p(8, "ignore votes until this many own samples in every area", lo=0)
-    vote_adopt: bool = _p(False, "adopt the vote's winner as opinion until the next belief change")
+    vote_adopt: bool = _p(False, "adopt the vote's winner as opinion (kept as adopt_rule says)")
+    adopt_rule: str = _p("belief_change", "with vote_adopt: drop the adopted opinion at the next belief "
+                         "change, or keep it (sticky) until own intervals separate or a vote replaces it",
+                         choices=("belief_change", "sticky"))
     obs_factor: float = _p(2.0, "t_obs = obs_factor * hi(target)", lo=0, lo_open=True)
     share_weight: float = _p(0.5, "dmmd_sharing: weight of the nest mean in the shared update",
                              lo=0, hi=1)
     # --- baseline ----------------------------------------------------------------
     base_t_obs: float = _p(1000.0, "baseline: initial observation timer", lo=1)
+    base_timer: str = _p("shared", "baseline: one observation timer for all areas, or one per area",
+                         choices=("shared", "per_area"))
     base_balance: int = _p(5, "baseline: visit the least visited area when counts differ by more",
                            lo=0)
     base_min_visits: int = _p(10, "baseline: visits per area before an opinion is possible", lo=1)
     base_window: int = _p(10, "baseline: number of last visits the event-count rule looks at", lo=1)
     base_events_lo: int = _p(8, "baseline: least events in the last base_window visits", lo=0)
     base_events_hi: int = _p(16, "baseline: most events in the last base_window visits", lo=0)
+    base_rule: str = _p("pooled", "baseline: the events rule over the last base_window visits to any "
+                        "area (pooled), or over each area's last base_window visits (per_area)",
+                        choices=("pooled", "per_area"))
     # --- run control -------------------------------------------------------------
     termination: str = _p("consensus", "stop at consensus, opinion (no robot undecided), or none",
                           choices=("consensus", "opinion", "none"))
@@ -121,10 +134,19 @@ class Params:
         return d
 
     def replace(self, **overrides: Any) -> "Params":
-        return make_params(self.to_dict() | overrides)
+        """A copy with ``overrides``. A parameter that follows another (``separation_level``
+        follows ``ci_level``) and equals it keeps following it when only the other changes."""
+        d = self.to_dict()
+        for name, leader in FOLLOWERS.items():
+            if leader in overrides and name not in overrides and d[name] == d[leader]:
+                del d[name]
+        return make_params(d | overrides)
 
 
 PARAMETERS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Params)}
+# parameter -> the parameter whose value it takes unless set explicitly
+FOLLOWERS: dict[str, str] = {n: f.metadata["follows"] for n, f in PARAMETERS.items()
+                             if f.metadata.get("follows")}
 _DEFAULTS = {name: (f.default if f.default is not dataclasses.MISSING else f.default_factory())
              for name, f in PARAMETERS.items()}
 
@@ -231,6 +253,9 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     if env is not None and env != "custom":
         layered["rates"] = ENVIRONMENTS[env]
     layered.update(values)
+    for name, leader in FOLLOWERS.items():
+        if name not in values and name not in PRESETS[preset] and name not in ALGORITHM_DEFAULTS[algorithm]:
+            layered[name] = layered[leader]
     if env is None:
         layered["env"] = next((n for n, r in ENVIRONMENTS.items() if tuple(r) == tuple(layered["rates"])),
                               "custom")
@@ -275,5 +300,7 @@ def parameter_help() -> list[tuple[str, str, str, str]]:
             default = "[" + ", ".join(f"{r:g}" for r in default) + "]"
         elif isinstance(default, bool):
             default = str(default).lower()
+        if f.metadata.get("follows"):
+            default = f"= {f.metadata['follows']}"
         rows.append((name, _type_name(f), str(default), f.metadata["help"]))
     return rows

@@ -217,7 +217,8 @@ class _Randoms:
 
 class Robot:
     __slots__ = ("idx", "state", "start", "end", "target", "t_obs", "opinion", "bcast", "heard",
-                 "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits")
+                 "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits",
+                 "from_vote")
 
     def __init__(self, idx: int, K: int, p: Params, first_stay: int, baseline: bool):
         self.idx = idx
@@ -227,6 +228,7 @@ class Robot:
         self.target = -1
         self.t_obs = 0
         self.opinion = UNDECIDED
+        self.from_vote = False          # the opinion was adopted from a vote (adopt_rule)
         self.bcast = UNDECIDED          # opinion broadcast during the current stay
         self.heard = {}                 # robot id -> latest opinion heard this stay
         self.events = [0] * K           # own events (= samples) per area, whole run
@@ -234,7 +236,8 @@ class Robot:
         self.visit_events = []          # (tick, count) seen during the current visit
         if baseline:
             self.belief = None
-            self.T = float(p.base_t_obs)
+            # observation timer: one for all areas (base_timer shared), or one per area
+            self.T = [float(p.base_t_obs)] * (K if p.base_timer == "per_area" else 1)
             self.last_visits = deque(maxlen=p.base_window)          # n of last visits, any area
             self.area_visits = [deque(maxlen=p.base_window) for _ in range(K)]  # (n, t_obs)
         else:
@@ -267,7 +270,11 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
     baseline = p.algorithm == "baseline"
     sharing = p.algorithm == "dmmd_sharing"
     interarrival = p.estimator == "interarrival"
-    level = p.ci_level
+    level = p.ci_level                  # t_obs and t_diss
+    sep_level = p.separation_level      # the opinion (separation) test
+    sticky = p.adopt_rule == "sticky"
+    timer_per_area = p.base_timer == "per_area"
+    rule_per_area = p.base_rule == "per_area"
     travel = p.travel_ticks
     loss = p.message_loss
     w_share = p.share_weight
@@ -311,8 +318,15 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
             changed = True
 
     def recompute_opinion(r: Robot) -> None:
+        """After a belief change: the separation test decides, except that under
+        adopt_rule = sticky an opinion adopted from a vote is kept while the intervals
+        do not separate."""
         a, b = r.ab()
-        set_opinion(r, opinion_from_belief(a, b, level))
+        op = opinion_from_belief(a, b, sep_level)
+        if sticky and op == UNDECIDED and r.from_vote:
+            return
+        r.from_vote = False
+        set_opinion(r, op)
 
     def put(r: Robot, state: int, t: int, duration: int) -> None:
         r.state = state
@@ -342,6 +356,7 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                 r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
                 if p.vote_adopt and ballots:
                     set_opinion(r, r.target)
+                    r.from_vote = True
         r.heard = {}
         put(r, LEAVING, t, travel)
 
@@ -354,16 +369,21 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
         if visit_log is not None:
             visit_log.append((r.idx, k, r.start, r.t_obs, n))
         if baseline:
+            j = k if timer_per_area else 0
             if n > 1:
-                r.T = max(1.0, r.T * (1.0 - 0.01 * n))
+                r.T[j] = max(1.0, r.T[j] * (1.0 - 0.01 * n))
             elif n == 1:
-                r.T = 1.01 * r.T
+                r.T[j] = 1.01 * r.T[j]
             else:
-                r.T = 1.05 * r.T
+                r.T[j] = 1.05 * r.T[j]
             r.last_visits.append(n)
             r.area_visits[k].append((n, r.t_obs))
-            if min(r.visits) >= p.base_min_visits and \
-                    p.base_events_lo <= sum(r.last_visits) <= p.base_events_hi:
+            if rule_per_area:   # each area's own last visits hold lo..hi events
+                in_range = all(p.base_events_lo <= sum(v[0] for v in r.area_visits[jj])
+                               <= p.base_events_hi for jj in range(K))
+            else:               # the last visits to any area do
+                in_range = p.base_events_lo <= sum(r.last_visits) <= p.base_events_hi
+            if min(r.visits) >= p.base_min_visits and in_range:
                 best, best_rate = -1, math.inf
                 for j in range(K):
                     ev = sum(v[0] for v in r.area_visits[j])
@@ -389,7 +409,7 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
     def enter_area(r: Robot, t: int) -> None:
         nonlocal sum_t_obs, n_t_obs
         if baseline:
-            t_obs = max(1, math.ceil(r.T))
+            t_obs = max(1, math.ceil(r.T[r.target if timer_per_area else 0]))
         else:
             bl = r.belief[r.target]
             _, hi = credible_interval(bl.a, bl.b, level)

@@ -22,7 +22,7 @@ from ..result import RepRecord
 from ..seeding import rep_states
 from ..system import usable_cores
 from .layout import allocate_output, allocate_state, kernel_params, sample_capacity_guess
-from .quantile import tables
+from .quantile import run_tables
 
 __all__ = ["run_batch"]
 
@@ -83,7 +83,7 @@ def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: i
     out = allocate_output(p, reps, capacity)
     from .kernel import run_reps
 
-    tab = tables(p.ci_level)
+    tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)

@@ -1,4 +1,9 @@
-"""The communication-free baseline controller (docs/model.md, "Baseline")."""
+"""The communication-free baseline controller (docs/model.md, "Baseline").
+
+``base_timer``: one observation timer for every area (SHARED, slot 0 of
+``st.base_timer``) or one per area (PER_AREA), each adapted by visits to its own area.
+``base_rule``: the 8-16 events test over the last ``base_window`` visits to any area
+(POOLED) or over each area's own last ``base_window`` visits (PER_AREA)."""
 
 from .jit import step
 
@@ -8,13 +13,16 @@ from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
 from .measuring import end_visit, start_visit
 from .rng import randint
 
+SHARED, POOLED, PER_AREA = 0, 0, 1
+
 
 @step
 def start(st, out, r, i, kp, tab):
     for k in range(kp.n_areas):
         st.a[r, i, k] = float("nan")
         st.b[r, i, k] = float("nan")
-    st.base_timer[r, i] = kp.base_t_obs
+    for k in range(kp.n_areas):
+        st.base_timer[r, i, k] = kp.base_t_obs
     st.phase[r, i] = NESTING
     stay = 1 + randint(st.rng[r], kp.init_wait_max)
     return make_key(stay, NESTING, i, kp.robot_bits)
@@ -41,8 +49,9 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
 
 @step
 def arrive(st, out, r, i, t, kp, tab):
-    t_obs = ceil_ticks(st.base_timer[r, i], kp.tick_cap)
-    start_visit(st, out, r, i, st.target[r, i], t, t_obs, kp)
+    k = st.target[r, i]
+    t_obs = ceil_ticks(st.base_timer[r, i, k if kp.base_timer_rule == PER_AREA else 0], kp.tick_cap)
+    start_visit(st, out, r, i, k, t, t_obs, kp)
     return make_key(t + t_obs, MEASURING, i, kp.robot_bits), False
 
 
@@ -54,14 +63,15 @@ def end_measuring(st, out, r, i, t, kp, tab):
     n = st.visit_n[r, i]
     end_visit(st, r, i, k)
     st.visits[r, i, k] += 1
-    timer = st.base_timer[r, i]
+    j = k if kp.base_timer_rule == PER_AREA else 0
+    timer = st.base_timer[r, i, j]
     if n > 1:
         timer = max(1.0, timer * (1.0 - 0.01 * n))
     elif n == 1:
         timer *= 1.01
     else:
         timer *= 1.05
-    st.base_timer[r, i] = timer
+    st.base_timer[r, i, j] = timer
     w = kp.base_window
     h = st.bring_head[r, i]
     st.bring_n[r, i, h] = n
@@ -80,10 +90,20 @@ def end_measuring(st, out, r, i, t, kp, tab):
         if st.visits[r, i, kk] < kp.base_min_visits:
             ready = False
     if ready:
-        ev = 0
-        for m in range(st.bring_len[r, i]):
-            ev += st.bring_n[r, i, m]
-        if kp.base_events_lo <= ev <= kp.base_events_hi:
+        if kp.base_rule == PER_AREA:
+            ok = True
+            for kk in range(K):
+                ev = 0
+                for m in range(st.aring_len[r, i, kk]):
+                    ev += st.aring_n[r, i, kk, m]
+                if not kp.base_events_lo <= ev <= kp.base_events_hi:
+                    ok = False
+        else:
+            ev = 0
+            for m in range(st.bring_len[r, i]):
+                ev += st.bring_n[r, i, m]
+            ok = kp.base_events_lo <= ev <= kp.base_events_hi
+        if ok:
             best = -1
             best_rate = 0.0
             for kk in range(K):

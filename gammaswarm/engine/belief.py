@@ -11,10 +11,16 @@ from .quantile import credible_interval
 
 @step
 def refresh_interval(st, r, i, k, tab, kp):
-    """Recompute (lo, hi) of robot i, area k from its (a, b)."""
+    """Recompute (lo, hi) of robot i, area k from its (a, b), and (sep_lo, sep_hi) at
+    separation_level when that differs from ci_level (``tab`` rows 2-3; otherwise
+    sep_lo, sep_hi are lo, hi themselves and no second quantile is computed)."""
     lo, hi = credible_interval(st.a[r, i, k], st.b[r, i, k], tab, kp.p_hi, kp.p_lo)
     st.lo[r, i, k] = lo
     st.hi[r, i, k] = hi
+    if kp.sep_distinct:
+        lo, hi = credible_interval(st.a[r, i, k], st.b[r, i, k], tab[2:], kp.sep_p_hi, kp.sep_p_lo)
+        st.sep_lo[r, i, k] = lo
+        st.sep_hi[r, i, k] = hi
 
 
 @step
@@ -49,18 +55,20 @@ def add_to_window(st, r, i, k, a, b, dn, dx, kp):
 
 @step
 def opinion_of(st, r, i, n_areas):
-    """The area with the highest mode b/(a+1) whose lo exceeds every other area's hi; -1 if none."""
-    best = 0
-    best_mode = st.b[r, i, 0] / (st.a[r, i, 0] + 1.0)
-    for k in range(1, n_areas):
-        mode = st.b[r, i, k] / (st.a[r, i, k] + 1.0)
-        if mode > best_mode:
-            best, best_mode = k, mode
-    lo = st.lo[r, i, best]
+    """The area whose lo exceeds every other area's hi (intervals at separation_level);
+    -1 if none. At most one area can be so separated. (Once separated it is also the area
+    with the highest mode b/(a+1) whenever each mode lies inside its interval, which at
+    level 0.95 holds for every a > 0.13; below level 0.5 and a < 3.4 it need not.)"""
     for k in range(n_areas):
-        if k != best and not lo > st.hi[r, i, k]:
-            return -1
-    return best
+        lo = st.sep_lo[r, i, k]
+        sep = True
+        for j in range(n_areas):
+            if j != k and not lo > st.sep_hi[r, i, j]:
+                sep = False
+                break
+        if sep:
+            return k
+    return -1
 
 
 @step

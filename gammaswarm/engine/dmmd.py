@@ -8,8 +8,8 @@ Each returns the robot's next timer key and whether its opinion changed
 from .jit import step
 
 from . import nest
-from .belief import (add_to_window, ceil_ticks, opinion_of, refresh_interval, set_opinion,
-                     widest_interval)
+from .adoption import adopt_vote, after_belief_change
+from .belief import add_to_window, ceil_ticks, refresh_interval, widest_interval
 from .choice import argmax_random, argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
 from .measuring import INTERARRIVAL, end_visit, start_visit
@@ -63,7 +63,7 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         else:
             target = argmax_random(tally, K, rng)
             if kp.vote_adopt:
-                changed = set_opinion(st, r, i, target, K)
+                changed = adopt_vote(st, r, i, target, kp)
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
     return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), changed
@@ -98,7 +98,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
     changed = False
     if updated:
         refresh_interval(st, r, i, k, tab, kp)
-        changed = set_opinion(st, r, i, opinion_of(st, r, i, kp.n_areas), kp.n_areas)
+        changed = after_belief_change(st, r, i, kp)
     st.phase[r, i] = RETURNING
     return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
 
@@ -111,7 +111,7 @@ def enter_nest(st, out, r, i, t, kp, tab):
     if kp.sharing and nest.share(st, r, i, kp):
         for k in range(K):
             refresh_interval(st, r, i, k, tab, kp)
-        changed = set_opinion(st, r, i, opinion_of(st, r, i, K), K)
+        changed = after_belief_change(st, r, i, kp)
     op = st.opinion[r, i]
     if kp.diss_width == 1 and op >= 0:
         width = st.hi[r, i, op] - st.lo[r, i, op]

@@ -13,12 +13,16 @@ from collections import namedtuple
 import numpy as np
 
 from ..params import ConfigError, Params
+from . import adoption, baseline
 
 CONTROLLERS = {"baseline": 0, "dmmd": 1}
 ESTIMATORS = {"interarrival": 0, "exposure": 1}
 TERMINATIONS = {"consensus": 0, "opinion": 1, "none": 2}
 DISS_WIDTHS = {"max": 0, "opinion": 1}
 EVENT_PROCESSES = {"poisson": 0}
+ADOPT_RULES = {"belief_change": adoption.BELIEF_CHANGE, "sticky": adoption.STICKY}
+BASE_TIMERS = {"shared": baseline.SHARED, "per_area": baseline.PER_AREA}
+BASE_RULES = {"pooled": baseline.POOLED, "per_area": baseline.PER_AREA}
 
 KernelParams = namedtuple("KernelParams", [
     "controller",      # CONTROLLERS
@@ -32,11 +36,15 @@ KernelParams = namedtuple("KernelParams", [
     "estimator",       # ESTIMATORS
     "ci_window",       # W (0: full posterior)
     "p_hi", "p_lo",    # (1+level)/2 and (1-level)/2
+    "sep_distinct",    # bool: separation_level != ci_level (a second interval per area)
+    "sep_p_hi", "sep_p_lo",  # the same for separation_level
     "c_diss", "diss_offset", "t_diss_max", "time_scale", "diss_width",
     "message_loss",
     "warmup_samples", "vote_adopt", "obs_factor", "share_weight",
+    "adopt_rule",      # ADOPT_RULES
     "base_t_obs", "base_balance", "base_min_visits", "base_window",
     "base_events_lo", "base_events_hi",
+    "base_timer_rule", "base_rule",  # BASE_TIMERS, BASE_RULES
     "termination", "max_ticks", "record_every",
     "max_stay",        # longest possible nest stay (bounds the duplicate-ballot scan)
     "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
@@ -48,6 +56,7 @@ State = namedtuple("State", [
     "phase",        # int8   heap.NESTING/MEASURING/LEAVING/RETURNING
     "target",       # int64  area being travelled to / measured
     "opinion",      # int64  -1 undecided
+    "op_src",       # int8   where the opinion came from (adoption.py: separation or vote)
     "bcast",        # int64  opinion broadcast during the current/last nest stay
     "heap",         # int64  [R, N] timer keys (heap.py)
     "t_obs",        # int64  current visit's observation time
@@ -57,11 +66,13 @@ State = namedtuple("State", [
     "nest_start", "last_exit",  # int64 ticks of the current/last nest stay (-1: none)
     "list_pos",     # int64  position in the nest list or the area's measuring list
     "in_sums",      # int8   1 if included in the nest belief sums (sharing)
-    "base_timer",   # float64 baseline observation timer
+    "base_timer",   # float64 [R, N, K] baseline observation timer (slot 0 when shared)
     "bring_n",      # int64 [R, N, Wb] baseline: events of the last visits (any area)
     "bring_len", "bring_head",  # int64 [R, N]
     # per robot and area [R, N, K]
     "a", "b", "lo", "hi",        # float64 belief and credible interval
+    "sep_lo", "sep_hi",          # float64 interval at separation_level (lo, hi themselves if
+                                 # separation_level == ci_level)
     "own_samples", "visits",     # int64 events observed / visits completed
     "ring_len", "ring_head",     # int64 ring-buffer fill and next slot
     "tally_base",                # int64 vote tally offset (nest.py)
@@ -112,13 +123,17 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
         init_wait_max=p.init_wait_max, travel_ticks=p.travel_ticks,
         prior_a=float(p.prior_a), prior_b=float(p.prior_b), estimator=ESTIMATORS[p.estimator],
         ci_window=p.ci_window, p_hi=(1 + p.ci_level) / 2, p_lo=(1 - p.ci_level) / 2,
+        sep_distinct=p.separation_level != p.ci_level,
+        sep_p_hi=(1 + p.separation_level) / 2, sep_p_lo=(1 - p.separation_level) / 2,
         c_diss=float(p.c_diss), diss_offset=float(p.diss_offset), t_diss_max=p.t_diss_max,
         time_scale=float(p.time_scale), diss_width=DISS_WIDTHS[p.diss_width],
         message_loss=float(p.message_loss), warmup_samples=p.warmup_samples,
         vote_adopt=bool(p.vote_adopt), obs_factor=float(p.obs_factor),
+        adopt_rule=ADOPT_RULES[p.adopt_rule],
         share_weight=float(p.share_weight), base_t_obs=float(p.base_t_obs),
         base_balance=p.base_balance, base_min_visits=p.base_min_visits, base_window=p.base_window,
         base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
+        base_timer_rule=BASE_TIMERS[p.base_timer], base_rule=BASE_RULES[p.base_rule],
         termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
         record_every=p.record_every, max_stay=max_stay, tick_cap=tick_cap,
         rec_samples=bool(rec_samples),
@@ -134,15 +149,21 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
     def z(*shape, dtype=i64):
         return np.zeros(shape, dtype=dtype)
 
+    lo, hi = z(R, N, K, dtype=f64), z(R, N, K, dtype=f64)
+    if p.separation_level != p.ci_level:
+        sep_lo, sep_hi = z(R, N, K, dtype=f64), z(R, N, K, dtype=f64)
+    else:  # one interval serves both: the opinion test reads lo, hi themselves
+        sep_lo, sep_hi = lo, hi
     return State(
         phase=z(R, N, dtype=np.int8), target=z(R, N), opinion=np.full((R, N), -1, i64),
+        op_src=z(R, N, dtype=np.int8),
         bcast=np.full((R, N), -1, i64), heap=z(R, N), t_obs=z(R, N), last_ev=z(R, N),
         visit_n=z(R, N), work_a=z(R, N, dtype=f64), work_b=z(R, N, dtype=f64),
         nest_start=np.full((R, N), -1, i64), last_exit=np.full((R, N), -1, i64),
-        list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, dtype=f64),
+        list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, K, dtype=f64),
         bring_n=z(R, N, Wb), bring_len=z(R, N), bring_head=z(R, N),
-        a=z(R, N, K, dtype=f64), b=z(R, N, K, dtype=f64), lo=z(R, N, K, dtype=f64),
-        hi=z(R, N, K, dtype=f64), own_samples=z(R, N, K), visits=z(R, N, K),
+        a=z(R, N, K, dtype=f64), b=z(R, N, K, dtype=f64), lo=lo, hi=hi,
+        sep_lo=sep_lo, sep_hi=sep_hi, own_samples=z(R, N, K), visits=z(R, N, K),
         ring_len=z(R, N, K), ring_head=z(R, N, K), tally_base=z(R, N, K),
         aring_n=z(R, N, K, Wb), aring_ticks=z(R, N, K, Wb), aring_len=z(R, N, K),
         aring_head=z(R, N, K),

@@ -35,6 +35,16 @@ def tables(level: float) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def run_tables(ci_level: float, separation_level: float) -> np.ndarray:
+    """[4, TABLE_SIZE], what a run's kernel gets: rows 0-1 ``tables(ci_level)`` (t_obs,
+    t_diss and, by default, the opinion test), rows 2-3 ``tables(separation_level)`` (the
+    opinion test when the two levels differ; a copy of rows 0-1, never read, otherwise)."""
+    out = np.concatenate([tables(ci_level), tables(separation_level)])
+    out.setflags(write=False)
+    return out
+
+
 @leaf
 def _log_prefactor(a, x):
     # log(x^a e^-x / Gamma(a))

@@ -1,0 +1,42 @@
+"""Where a DMMD robot's opinion comes from, and when it is dropped (docs/model.md,
+"Opinion" and "Communication and the vote"; ``adopt_rule``).
+
+An opinion comes from the robot's own intervals separating (``opinion_of``) or, with
+``vote_adopt``, from a vote it adopted. ``adopt_rule`` says what a belief change does to
+an adopted one:
+
+* ``belief_change`` (BELIEF_CHANGE): every belief change sets the opinion to what the
+  intervals say, so an adopted opinion is dropped at the next one unless they separate;
+* ``sticky`` (STICKY): a belief change that leaves the intervals unseparated keeps an
+  opinion that came from a vote, and retracts only one that came from separation.
+
+``st.op_src`` remembers the source (FROM_SEPARATION or FROM_VOTE); only ``sticky``
+reads it.
+"""
+
+from .jit import step
+
+from .belief import opinion_of, set_opinion
+
+BELIEF_CHANGE, STICKY = 0, 1
+FROM_SEPARATION, FROM_VOTE = 0, 1
+
+
+@step
+def adopt_vote(st, r, i, winner, kp):
+    """vote_adopt: the vote's winner becomes robot i's opinion. True if it changed."""
+    st.op_src[r, i] = FROM_VOTE
+    return set_opinion(st, r, i, winner, kp.n_areas)
+
+
+@step
+def after_belief_change(st, r, i, kp):
+    """Robot i's belief changed: set its opinion from the separation test, except that
+    under ``sticky`` an opinion from a vote survives unseparated intervals. True if the
+    opinion changed."""
+    new = opinion_of(st, r, i, kp.n_areas)
+    if kp.adopt_rule == STICKY:
+        if new < 0 and st.op_src[r, i] == FROM_VOTE:
+            return False
+        st.op_src[r, i] = FROM_SEPARATION
+    return set_opinion(st, r, i, new, kp.n_areas)
