@@ -34,7 +34,8 @@ from .params import Params
 from .result import REASON_CODE, RepRecord
 from .seeding import rep_generator
 
-__all__ = ["run_batch", "run_rep", "credible_interval", "opinion_from_belief", "majority_vote",
+__all__ = ["run_batch", "run_rep", "credible_interval", "opinion_from_belief",
+           "opinion_after_belief_change", "majority_vote",
            "visit_samples", "AreaBelief"]
 
 KNOWN_ALGORITHMS = ("baseline", "dmmd", "dmmd_sharing", "dmmd_high_prior")
@@ -90,6 +91,17 @@ def opinion_from_belief(a: list, b: list, level: float) -> int:
             if mode > best_mode:
                 best, best_mode = k, mode
     return best
+
+
+def opinion_after_belief_change(current: int, from_vote: bool, separated: int,
+                                sticky: bool) -> tuple[int, bool]:
+    """A robot's (opinion, from_vote) after a belief change whose intervals give
+    ``separated`` (the separated area, or UNDECIDED). ``adopt_rule = "belief_change"``:
+    the separation test decides. ``"sticky"``: the same, except that an opinion adopted
+    from a vote (``from_vote``) is kept while the intervals do not separate."""
+    if sticky and from_vote and separated == UNDECIDED:
+        return current, True
+    return separated, False
 
 
 def majority_vote(own: int, ballots: list, K: int, choice) -> int:
@@ -322,10 +334,8 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
         adopt_rule = sticky an opinion adopted from a vote is kept while the intervals
         do not separate."""
         a, b = r.ab()
-        op = opinion_from_belief(a, b, sep_level)
-        if sticky and op == UNDECIDED and r.from_vote:
-            return
-        r.from_vote = False
+        op, r.from_vote = opinion_after_belief_change(
+            r.opinion, r.from_vote, opinion_from_belief(a, b, sep_level), sticky)
         set_opinion(r, op)
 
     def put(r: Robot, state: int, t: int, duration: int) -> None:

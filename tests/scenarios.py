@@ -86,4 +86,17 @@ SCENARIOS: dict[str, dict] = {
     # the other to get 8 samples of each, where without warm-up it would go 50:50 (the
     # tests/test_agreement.py power check: dropping warm-up moves visits_1 by ~70%)
     "warmup_rare": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 100, 1 / 20]))),
+    # second reading study (issue 10): an adopted opinion kept until own intervals
+    # separate; the opinion test at its own level (0.5: below a = 3.4 the mode can lie
+    # outside the interval); the baseline's timer and events rule per area
+    "sticky": _s(algorithm="dmmd", **(_EASY | dict(vote_adopt=True, adopt_rule="sticky"))),
+    "sticky_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(vote_adopt=True, adopt_rule="sticky",
+                                                                    separation_level=0.99))),
+    "separation_level": _s(algorithm="dmmd", **(_EASY | dict(separation_level=0.5))),
+    "separation_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(separation_level=0.8,
+                                                                        ci_window=0))),
+    "baseline_timer": _s(algorithm="baseline", **(_EASY | dict(base_timer="per_area")), **_BASE),
+    "baseline_rule": _s(algorithm="baseline", **(_EASY | dict(base_rule="per_area")), **_BASE),
+    "baseline_per_area": _s(algorithm="baseline", **(_DIFF | dict(base_timer="per_area",
+                                                                   base_rule="per_area")), **_BASE),
 }

@@ -31,9 +31,9 @@ with a test that is valid for that:
   data, where a naive pooled KS rejects a true null far too often.
 
 Significance level. All comparisons of this file form one family: ``N_COMPARISONS``
-tests (counted from the metric lists: 251 for the 23 scenarios), family-wise error rate
+tests (counted from the metric lists: 325 for the 30 scenarios), family-wise error rate
 FAMILY_ALPHA = 0.01 by Bonferroni, so each test rejects at
-``ALPHA = 0.01 / N_COMPARISONS`` (4.0e-5). A failure therefore means (with 99%
+``ALPHA = 0.01 / N_COMPARISONS`` (3.1e-5). A failure therefore means (with 99%
 confidence for the whole file) a real difference in distribution between the engine and
 the twin; the seeds are fixed, so a pass is reproducible. Heavy tails (end_tick of
 ci_window0, timeouts) do not bias KS, which is rank based; they only cost power.
@@ -66,6 +66,18 @@ sliding window were dropped from the engine"), done once on a copy of the packag
   high_prior_difficult mean_t_diss 4e-7): at 2:1 rates warm-up changes little. The
   scenario ``warmup_rare`` (5:1 rates) was added for this; it fails with visits_1
   p = 4e-45 (mean 7.4 on the twin vs 12.8), events_observed 9e-21, end_tick 2e-8.
+
+The seven scenarios of the second reading study (issue 10: ``sticky``,
+``sticky_sharing``, ``separation_level``, ``separation_sharing``, ``baseline_timer``,
+``baseline_rule``, ``baseline_per_area``): with the seeds here and the pairs 303/404 and
+505/606, the smallest of their 74 p-values is 0.018, 0.0085, 0.021. Power: the engine
+with the switch set against the engine without it, at these repetitions, gives
+smallest p 7e-14 (sticky), 9e-21 (sticky_sharing), 2e-77 (separation_level), 3e-24
+(separation_sharing), 2e-131, 2e-128, 1e-134 (the baselines), all far below ALPHA. A
+subtler engine bug found while adding them (a robot's own vote, with no ballot heard,
+marked its opinion as adopted; visible only under sticky with sharing) gave p = 0.024
+here and 4e-6 with 800 twin repetitions; the rule is now also checked exactly in
+tests/test_readings.py (test_sticky_needs_a_vote).
 """
 
 from __future__ import annotations

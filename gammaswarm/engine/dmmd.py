@@ -52,17 +52,20 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
                     if uniform(rng) >= kp.message_loss:
                         kept += 1
                 tally[k] = kept
+        heard = 0
+        for k in range(K):
+            heard += tally[k]
         own = st.opinion[r, i]
         if own >= 0:
             tally[own] += 1
-        total = 0
-        for k in range(K):
-            total += tally[k]
-        if total == 0:
+        if heard == 0 and own < 0:
             target = randint(rng, K)
         else:
             target = argmax_random(tally, K, rng)
-            if kp.vote_adopt:
+            # adoption needs a ballot from another robot: a vote of one's own opinion
+            # alone adopts nothing (under adopt_rule = sticky it would mark a separated
+            # opinion as a vote's)
+            if kp.vote_adopt and heard > 0:
                 changed = adopt_vote(st, r, i, target, kp)
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
