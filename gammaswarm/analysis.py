@@ -357,7 +357,8 @@ def correct_fraction(runs: pd.DataFrame, timeseries: pd.DataFrame,
     ``frac_correct = n_<correct_area> / n_robots`` (NaN when the run has no correct
     area), with ``run_id``, ``tick``, ``end_tick``, ``on_grid`` (tick is a multiple of
     ``record_every``), ``final`` (the row at ``end_tick``, the run's final state) and the
-    ``keys`` columns taken from ``runs``.
+    ``keys`` columns taken from ``runs``; and, when ``timeseries`` has ``n_undecided``,
+    ``frac_decided = 1 - n_undecided / n_robots``.
 
     A run's timeseries stops at its ``end_tick``: there are no rows after a run ended.
     """
@@ -366,7 +367,8 @@ def correct_fraction(runs: pd.DataFrame, timeseries: pd.DataFrame,
     meta = runs[meta_cols + extra]
     n_cols = sorted((c for c in timeseries.columns if c.startswith("n_") and c[2:].isdigit()),
                     key=lambda c: int(c[2:]))
-    ts = timeseries[["run_id", "tick", *n_cols]].merge(meta, on="run_id", how="inner")
+    und = ["n_undecided"] if "n_undecided" in timeseries.columns else []
+    ts = timeseries[["run_id", "tick", *n_cols, *und]].merge(meta, on="run_id", how="inner")
     counts = np.column_stack([ts[c].astype("Float64").fillna(0).to_numpy(dtype=float)
                               for c in n_cols]) if n_cols else np.zeros((len(ts), 0))
     correct = ts["correct_area"].to_numpy(dtype=np.int64)
@@ -376,6 +378,9 @@ def correct_fraction(runs: pd.DataFrame, timeseries: pd.DataFrame,
     picked[rows] = counts[rows, correct[rows]]
     out = ts[["run_id", "tick", *extra]].copy()
     out["frac_correct"] = picked / ts["n_robots"].to_numpy(dtype=float)
+    if "n_undecided" in ts.columns:
+        out["frac_decided"] = 1.0 - (ts["n_undecided"].to_numpy(dtype=float)
+                                     / ts["n_robots"].to_numpy(dtype=float))
     out["end_tick"] = ts["end_tick"].to_numpy()
     out["on_grid"] = (ts["tick"] % ts["record_every"]).to_numpy() == 0
     out["final"] = (ts["tick"] == ts["end_tick"]).to_numpy()
@@ -392,8 +397,12 @@ def accuracy_over_time(runs: pd.DataFrame, timeseries: pd.DataFrame,
     over the runs still running, those with ``end_tick >= t``: a run is dropped after it
     ends, as in the paper ("converged runs are excluded after their termination").
     Columns: the ``by`` keys, ``tick``, ``running`` (runs included), ``total`` (runs in
-    the group), ``mean``, ``q25``, ``median``, ``q75``, ``min``, ``max`` of the fraction.
-    Runs without a correct area are left out.
+    the group), ``mean``, ``q25``, ``median``, ``q75``, ``min``, ``max`` of the fraction;
+    when ``timeseries`` has ``n_undecided``, also ``decided_mean``, ``decided_q25``,
+    ``decided_q75`` of the fraction of robots decided (any opinion), over the same runs,
+    and ``all_decided``: the share of the group's runs in which every robot had been
+    decided at some tick up to ``tick`` (from ``runs.all_decided_tick``; runs that ended
+    stay counted). Runs without a correct area are left out.
     """
     by = list(by)
     frac = correct_fraction(runs, timeseries, keys=by)
@@ -408,7 +417,65 @@ def accuracy_over_time(runs: pd.DataFrame, timeseries: pd.DataFrame,
         "q75": g.quantile(0.75), "min": g.min(), "max": g.max(),
     }).reset_index()
     out = out.merge(totals, on=by, how="left") if by else out.assign(total=len(sel))
-    return out[[*keys, "running", "total", "mean", "q25", "median", "q75", "min", "max"]]
+    cols = [*keys, "running", "total", "mean", "q25", "median", "q75", "min", "max"]
+    if "frac_decided" in frac.columns:
+        d = frac.groupby(keys, sort=True, dropna=False)["frac_decided"]
+        dec = pd.DataFrame({"decided_mean": d.mean(), "decided_q25": d.quantile(0.25),
+                            "decided_q75": d.quantile(0.75)}).reset_index()
+        out = out.merge(dec, on=keys, how="left")
+        first = sel[[*by, "all_decided_tick"]] if by else sel[["all_decided_tick"]]
+        ticks = out["tick"].to_numpy()
+        share = np.zeros(len(out))
+        groups = first.groupby(by, sort=False, dropna=False) if by else [((), first)]
+        for key, g in groups:
+            key = key if isinstance(key, tuple) else (key,)
+            mask = np.ones(len(out), bool)
+            for k, v in zip(by, key):
+                mask &= (out[k] == v).to_numpy()
+            t_all = np.sort(g["all_decided_tick"].astype("Float64").dropna().to_numpy(dtype=float))
+            share[mask] = np.searchsorted(t_all, ticks[mask], side="right") / len(g)
+        out["all_decided"] = share
+        cols += ["decided_mean", "decided_q25", "decided_q75", "all_decided"]
+    return out[cols]
+
+
+def opinion_drops(runs: pd.DataFrame, timeseries: pd.DataFrame,
+                  by: Sequence[str] = ("algorithm",)) -> pd.DataFrame:
+    """Where the dips of Fig. 3c come from, per group of ``by``, from the timeseries rows
+    (consecutive rows of a run, ``record_every`` apart; the last row, at ``end_tick``,
+    is included).
+
+    Between two rows, ``lost = max(0, -(change in n_<correct>))`` robots left the correct
+    opinion (at least; moves in both directions within one interval cancel), and
+    ``min(lost, max(0, change in n_undecided))`` of them can be accounted for by robots
+    becoming undecided (a DMMD robot becomes undecided only at a belief change: the end
+    of a visit with a sample, or a sharing update). Columns: the ``by`` keys, ``runs``,
+    ``lost_per_run`` (mean over runs of the summed ``lost``), ``to_undecided`` (the
+    share of ``lost`` matched by robots becoming undecided), ``undecided_rises_per_run``
+    (mean over runs of the summed rises of ``n_undecided``). Runs without a correct area
+    are left out."""
+    by = list(by)
+    sel = runs[runs["correct_area"] >= 0]
+    ts = timeseries.merge(sel[["run_id", "correct_area", *by]], on="run_id", how="inner")
+    ts = ts.sort_values(["run_id", "tick"], kind="stable")
+    n_cols = {int(c[2:]): c for c in ts.columns if c.startswith("n_") and c[2:].isdigit()}
+    correct = np.full(len(ts), np.nan)
+    for k, c in n_cols.items():
+        m = (ts["correct_area"] == k).to_numpy()
+        correct[m] = ts.loc[m, c].astype(float).to_numpy()
+    ts = ts.assign(_c=correct, _u=ts["n_undecided"].astype(float))
+    d = ts.groupby("run_id", sort=False)[["_c", "_u"]].diff()
+    lost = (-d["_c"]).clip(lower=0).fillna(0)
+    rise = d["_u"].clip(lower=0).fillna(0)
+    ts = ts.assign(_lost=lost, _match=np.minimum(lost, rise), _rise=rise)
+    per_run = ts.groupby(["run_id", *by], sort=False, dropna=False)[["_lost", "_match", "_rise"]].sum()
+    per_run = per_run.reset_index()
+    keys = by if by else (lambda _i: 0)
+    g = per_run.groupby(keys, sort=False, dropna=False)
+    out = pd.DataFrame({"runs": g.size(), "lost_per_run": g["_lost"].mean(),
+                        "to_undecided": g["_match"].sum() / g["_lost"].sum().replace(0, np.nan),
+                        "undecided_rises_per_run": g["_rise"].mean()})
+    return out.reset_index(drop=not by)
 
 
 # --- samples ---------------------------------------------------------------------------

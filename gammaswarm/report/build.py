@@ -358,7 +358,8 @@ def _accuracy_over_time_section(rep: Report, w: _Writer, keys: list[str], algori
             pooled = [k for k in series_keys if k != "algorithm"]
             series_keys = ["algorithm"]
         n_areas = int(sel["n_areas"].max())
-        ts = ds.load("timeseries", columns=["run_id", "tick", *(f"n_{k}" for k in range(n_areas))],
+        ts = ds.load("timeseries", columns=["run_id", "tick", "n_undecided",
+                                            *(f"n_{k}" for k in range(n_areas))],
                      run_ids=list(sel["run_id"]))
         if ts.empty:
             rep.notes.append(f"Fig. 3c ({s.label}): no timeseries rows")
@@ -375,20 +376,53 @@ def _accuracy_over_time_section(rep: Report, w: _Writer, keys: list[str], algori
                      else F.SERIES_COLORS[i % len(F.SERIES_COLORS)])
             series.append((values, label, color))
         inset = inset_ticks if inset_ticks else None
+        firsts = []
+        for values, _label, _color in series:
+            g = sel
+            for k, v in values.items():
+                g = g[g[k] == v]
+            firsts.append(g["all_decided_tick"].astype("Float64").dropna().to_numpy(dtype=float))
         fig = F.accuracy_over_time_figure(
             table, series, title=f"(c) accuracy over time, {term} termination, {s.label}",
-            inset_ticks=inset)
+            inset_ticks=inset, all_decided=firsts)
         name = w.figure(fig, f"fig3c_accuracy_over_time_{s.slug}.png")
         rep.tables.append(w.csv(table, f"accuracy_over_time_{s.slug}.csv"))
         drawn_inset = inset is not None and float(table["tick"].max()) > 1.5 * inset
-        caption = (f"Fraction of robots holding the correct opinion over time ({term} termination): "
-                   f"mean over the runs still running (line) and their interquartile range (band); "
-                   f"a run is dropped after it ends. Lower panel: share of runs still running.")
+        caption = (f"Top: fraction of robots holding the correct opinion over time ({term} "
+                   f"termination): mean over the runs still running (line) and their interquartile "
+                   f"range (band); a run is dropped after it ends. Middle: fraction of robots "
+                   f"decided (any opinion), same runs; a tick mark at the top for each run's first "
+                   f"tick with every robot decided. Bottom: share of runs still running (solid) and "
+                   f"of runs in which every robot has been decided by then (dashed).")
+        caption += " " + _drops_sentence(sel, ts, series_keys, series)
         if drawn_inset:
             caption += f" Inset: the first {inset:,.0f} ticks."
         if pooled:
             caption += f" Runs of all values of {', '.join(pooled)} are pooled."
         rep.figures.append(Figure(name, "accuracy_over_time", f"Fig. 3c: {s.label}", caption, s))
+
+
+def _drops_sentence(sel: pd.DataFrame, ts: pd.DataFrame, keys: list[str], series) -> str:
+    """What the dips of the correct fraction are, per series (analysis.opinion_drops)."""
+    dmmd = [(v, lab) for v, lab, _c in series if v["algorithm"] != "baseline"]
+    if not dmmd:
+        return ""
+    drops = ga.opinion_drops(sel, ts, by=keys)
+    parts = []
+    for values, label in dmmd:
+        row = drops
+        for k, v in values.items():
+            row = row[row[k] == v]
+        if row.empty or not np.isfinite(row["to_undecided"].iloc[0]):
+            continue
+        r = row.iloc[0]
+        parts.append(f"{label} {r['lost_per_run']:,.0f} per run, {r['to_undecided']:.0%} to undecided")
+    if not parts:
+        return ""
+    return ("Dips: robots leaving the correct opinion between consecutive rows, summed over a "
+            "run, and the share of them matched by robots becoming undecided at the same time "
+            "(which a DMMD robot does only at a belief change: after a visit with events, or a "
+            "sharing update; the rest switched opinion): " + "; ".join(parts) + ".")
 
 
 def _point_label(row: pd.Series, keys: list[str], skip=()) -> str:

@@ -297,21 +297,29 @@ _LINESTYLES = ["-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1))]
 
 def accuracy_over_time_figure(table: pd.DataFrame, series: Sequence[tuple[dict, str, str]],
                               title: str, inset_ticks: float | None = 3e6,
-                              band: tuple[str, str] = ("q25", "q75")) -> Figure:
+                              band: tuple[str, str] = ("q25", "q75"),
+                              all_decided: Sequence[np.ndarray] | None = None) -> Figure:
     """Fraction of robots with the correct opinion over time (Fig. 3c) from
     :func:`gammaswarm.analysis.accuracy_over_time`: per series the mean over the runs
     still running (line) and a band between the ``band`` columns (default the
-    interquartile range); runs are dropped after they end. A second panel shows the
-    first ``inset_ticks`` ticks (the paper's inset; drawn when the data go beyond 1.5
-    times that), and the panels below the share of runs still running.
+    interquartile range); runs are dropped after they end. When the table has the
+    ``decided_*`` columns, a second row shows the fraction of robots decided (any
+    opinion; the paper reads "complete opinions" and "all selected an opinion" off its
+    Fig. 3c), with a tick mark at the top for every run's first tick at which all its
+    robots were decided (``all_decided``: one array of such ticks per series, NaN-free).
+    A second column shows the first ``inset_ticks`` ticks (the paper's inset; drawn when
+    the data go beyond 1.5 times that). The bottom row: the share of runs still running
+    (solid) and, dashed, the share in which every robot has been decided by then.
     ``series`` lists ``(key values, label, colour)``."""
     xmax = float(table["tick"].max()) if len(table) else 1.0
     zoom = inset_ticks is not None and xmax > 1.5 * inset_ticks
+    decided = "decided_mean" in table.columns
+    rows = 3 if decided else 2
     with _rc():
-        fig = _figure(11.0 if zoom else 7.0, 5.4)
-        grid = fig.subplots(2, 2 if zoom else 1, squeeze=False, height_ratios=[3.2, 1],
-                            sharex="col")
-        panels = [(grid[0, 0], grid[1, 0], xmax)] + ([(grid[0, 1], grid[1, 1], inset_ticks)] if zoom else [])
+        fig = _figure(11.0 if zoom else 7.0, 7.6 if decided else 5.4)
+        grid = fig.subplots(rows, 2 if zoom else 1, squeeze=False,
+                            height_ratios=[3.2, 2.4, 1.3] if decided else [3.2, 1], sharex="col")
+        cols = [(0, xmax)] + ([(1, inset_ticks)] if zoom else [])
         handles = []
         for i, (values, label, color) in enumerate(series):
             sel = table
@@ -322,30 +330,54 @@ def accuracy_over_time_figure(table: pd.DataFrame, series: Sequence[tuple[dict, 
                 continue
             x = sel["tick"].to_numpy(dtype=float)
             total = int(sel["total"].iloc[0])
-            ls = _LINESTYLES[i % len(_LINESTYLES)]
-            for ax, axn, _lim in panels:
+            # with the decided row the bottom panel uses solid/dashed for its two curves,
+            # so series are told apart by colour only
+            ls = "-" if decided else _LINESTYLES[i % len(_LINESTYLES)]
+            for c, lim in cols:
+                ax, axn = grid[0, c], grid[rows - 1, c]
                 ax.fill_between(x, sel[band[0]], sel[band[1]], color=color, alpha=0.16, lw=0)
-                line, = ax.plot(x, sel["mean"], color=color, lw=1.6)
+                ax.plot(x, sel["mean"], color=color, lw=1.6)
                 axn.plot(x, sel["running"] / total, color=color, lw=1.6, ls=ls, drawstyle="steps-post")
+                if decided:
+                    axd = grid[1, c]
+                    axd.fill_between(x, sel["decided_q25"], sel["decided_q75"], color=color,
+                                     alpha=0.16, lw=0)
+                    axd.plot(x, sel["decided_mean"], color=color, lw=1.6)
+                    axn.plot(x, sel["all_decided"], color=color, lw=1.2, ls="--",
+                             drawstyle="steps-post", alpha=0.9)
+                    if all_decided is not None and i < len(all_decided) and len(all_decided[i]):
+                        ticks = np.asarray(all_decided[i], dtype=float)
+                        ticks = ticks[ticks <= lim]
+                        axd.plot(ticks, np.full(len(ticks), 1.04 + 0.025 * (i % 3)), ls="",
+                                 marker="|", markersize=6, color=color, alpha=0.6)
             handles.append(Line2D([], [], color=color, lw=1.8, ls=ls, label=f"{label} ({total} runs)"))
-        for j, (ax, axn, lim) in enumerate(panels):
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_xlim(0, lim)
-            ax.grid(alpha=0.3)
+        for c, lim in cols:
+            ax, axn = grid[0, c], grid[rows - 1, c]
+            panels = [ax] + ([grid[1, c]] if decided else [])
+            for a in panels:
+                a.set_ylim(-0.02, 1.13 if (decided and a is not ax) else 1.02)
+                a.set_xlim(0, lim)
+                a.grid(alpha=0.3)
             axn.set_ylim(-0.03, 1.05)
             axn.yaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:.0%}"))
             axn.set_xlabel("time (ticks)")
             axn.xaxis.set_major_formatter(FuncFormatter(_ticks_fmt))
             axn.grid(alpha=0.3)
-            if j == 0:
+            if c == 0:
                 ax.set_ylabel("fraction of robots correct")
-                axn.set_ylabel("runs still\nrunning", fontsize=9)
+                if decided:
+                    grid[1, 0].set_ylabel("fraction of robots\ndecided (any opinion)")
+                axn.set_ylabel("runs: running (solid),\nall decided (dashed)" if decided
+                               else "runs still\nrunning", fontsize=9)
                 if zoom:
                     ax.set_title("whole run", loc="left", fontsize=9.5)
             else:
                 ax.set_title(f"first {_ticks_fmt(lim)} ticks (the paper's inset)", loc="left", fontsize=9.5)
         handles.append(Patch(color="#999999", alpha=0.3,
                              label="interquartile range" if band == ("q25", "q75") else f"{band[0]}-{band[1]}"))
+        if decided:
+            handles.append(Line2D([], [], ls="", marker="|", markersize=8, color="#555555",
+                                  label="a run's first tick with all robots decided"))
         width_in = fig.get_figwidth()
         longest = max(len(h.get_label()) for h in handles)
         ncol = max(1, min(len(handles), int(width_in * 15 // (longest + 6))))
