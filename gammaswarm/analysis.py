@@ -450,15 +450,17 @@ def opinion_drops(runs: pd.DataFrame, timeseries: pd.DataFrame,
     ``min(lost, max(0, change in n_undecided))`` of them can be accounted for by robots
     becoming undecided (a DMMD robot becomes undecided only at a belief change: the end
     of a visit with a sample, or a sharing update). Columns: the ``by`` keys, ``runs``,
-    ``lost_per_run`` (mean over runs of the summed ``lost``), ``to_undecided`` (the
+    ``lost_per_run`` (mean over runs of the summed ``lost``), ``lost_per_million_ticks``
+    (all ``lost`` over all ticks simulated, times 10^6), ``to_undecided`` (the
     share of ``lost`` matched by robots becoming undecided), ``undecided_rises_per_run``
     (mean over runs of the summed rises of ``n_undecided``). Runs without a correct area
     are left out."""
     by = list(by)
     sel = runs[runs["correct_area"] >= 0]
-    ts = timeseries.merge(sel[["run_id", "correct_area", *by]], on="run_id", how="inner")
+    n_cols = {int(c[2:]): c for c in timeseries.columns if c.startswith("n_") and c[2:].isdigit()}
+    ts = timeseries[["run_id", "tick", "n_undecided", *n_cols.values()]].merge(
+        sel[["run_id", "correct_area", "end_tick", *by]], on="run_id", how="inner")
     ts = ts.sort_values(["run_id", "tick"], kind="stable")
-    n_cols = {int(c[2:]): c for c in ts.columns if c.startswith("n_") and c[2:].isdigit()}
     correct = np.full(len(ts), np.nan)
     for k, c in n_cols.items():
         m = (ts["correct_area"] == k).to_numpy()
@@ -468,11 +470,13 @@ def opinion_drops(runs: pd.DataFrame, timeseries: pd.DataFrame,
     lost = (-d["_c"]).clip(lower=0).fillna(0)
     rise = d["_u"].clip(lower=0).fillna(0)
     ts = ts.assign(_lost=lost, _match=np.minimum(lost, rise), _rise=rise)
-    per_run = ts.groupby(["run_id", *by], sort=False, dropna=False)[["_lost", "_match", "_rise"]].sum()
-    per_run = per_run.reset_index()
+    per_run = ts.groupby(["run_id", *by], sort=False, dropna=False).agg(
+        _lost=("_lost", "sum"), _match=("_match", "sum"), _rise=("_rise", "sum"),
+        _ticks=("end_tick", "first")).reset_index()
     keys = by if by else (lambda _i: 0)
     g = per_run.groupby(keys, sort=False, dropna=False)
     out = pd.DataFrame({"runs": g.size(), "lost_per_run": g["_lost"].mean(),
+                        "lost_per_million_ticks": g["_lost"].sum() / g["_ticks"].sum() * 1e6,
                         "to_undecided": g["_match"].sum() / g["_lost"].sum().replace(0, np.nan),
                         "undecided_rises_per_run": g["_rise"].mean()})
     return out.reset_index(drop=not by)

@@ -6,7 +6,9 @@ Every name here is public (CLI ``--set``, sweep files, Parquet columns) and come
     defaults < preset < algorithm < env < explicit overrides
 
 ``preset`` names a reading of the paper (``literal``: SPEC.md as written; ``paper``:
-the reading that best reproduces the paper's claims, see ``docs/reproduction.md``).
+the reading chosen by the first reproduction study; ``text``: SPEC.md plus readings of the
+paper's sentences only; ``fitted``: the reading of the second study that reproduces the
+most claims; see ``docs/reproduction.md``).
 ``algorithm`` and ``env`` name the paper's algorithms and environments.
 """
 
@@ -34,6 +36,30 @@ class ConfigError(ValueError):
     """A configuration problem, reported to the user as one line."""
 
 
+# Preset layer: readings of the paper's ambiguous rules. "literal" is SPEC.md section 2 as
+# written; "paper" is the reading chosen by the reproduction study (docs/reproduction.md).
+PRESETS: dict[str, dict[str, Any]] = {
+    "literal": {},
+    # Chosen by sweeping the [choice] parameters against the paper's claims
+    # (docs/reproduction.md, sweeps/study_*.toml): full posterior instead of the 10-sample
+    # window, adoption of the vote's winner, a 3x larger time scale for t_diss (the nest is
+    # otherwise almost always empty), and t_diss from the opinion's interval.
+    "paper": {"ci_window": 0, "vote_adopt": True, "time_scale": 3000.0, "diss_width": "opinion"},
+    # The second reading study (docs/reproduction.md, "The second reading study";
+    # sweeps/study_adoption.toml, sweeps/study_baseline.toml):
+    # "text": SPEC.md plus two readings of the paper's own sentences, nothing fitted: the
+    # vote's winner becomes the opinion (DMMD), and "retract" applies to an opinion that
+    # separation gave (an adopted one is kept until own intervals separate).
+    "text": {"vote_adopt": True, "adopt_rule": "sticky"},
+    # "fitted": the reading of the study that reproduces the most claims (ties: fewest
+    # departures from "paper"): paper's window and time scale, sticky adoption, the opinion
+    # test at level 0.5, and the baseline's timer and events rule per area.
+    "fitted": {"ci_window": 0, "vote_adopt": True, "adopt_rule": "sticky", "time_scale": 3000.0,
+               "diss_width": "opinion", "separation_level": 0.5, "base_timer": "per_area",
+               "base_rule": "per_area"},
+}
+
+
 def _p(default: Any, help: str, kind: str | None = None, choices: tuple[str, ...] = (), lo=None,
        lo_open: bool = False, hi=None, hi_open: bool = False, follows: str | None = None) -> Any:
     """A parameter field. ``follows``: the name of another parameter whose value this one
@@ -58,8 +84,8 @@ class Params:
     algorithm: str = _p("dmmd", "decision algorithm", choices=ALGORITHM_NAMES)
     env: str = _p("easy", "named environment setting `rates` (easy, difficult, custom)",
                   choices=("easy", "difficult", "custom"))
-    preset: str = _p("literal", "reading of the paper: literal (SPEC.md as written) or paper",
-                     choices=("literal", "paper"))
+    preset: str = _p("literal", "reading of the paper: literal (SPEC.md as written), paper, text "
+                     "or fitted (docs/reproduction.md)", choices=tuple(PRESETS))
     rates: tuple = _p((1 / 20000, 1 / 10000), "hazard rate per tick of each area; argmin is correct",
                       kind="rates")
     n_robots: int = _p(50, "swarm size N", lo=1)
@@ -157,18 +183,6 @@ ENVIRONMENTS: dict[str, tuple[float, ...]] = {
 
 # Algorithm layer: parameter defaults an algorithm brings (gammaswarm/algorithms.py).
 ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {n: a.defaults for n, a in ALGORITHMS.items()}
-
-# Preset layer: readings of the paper's ambiguous rules. "literal" is SPEC.md section 2 as
-# written; "paper" is the reading chosen by the reproduction study (docs/reproduction.md).
-PRESETS: dict[str, dict[str, Any]] = {
-    "literal": {},
-    # Chosen by sweeping the [choice] parameters against the paper's claims
-    # (docs/reproduction.md, sweeps/study_*.toml): full posterior instead of the 10-sample
-    # window, adoption of the vote's winner, a 3x larger time scale for t_diss (the nest is
-    # otherwise almost always empty), and t_diss from the opinion's interval.
-    "paper": {"ci_window": 0, "vote_adopt": True, "time_scale": 3000.0, "diss_width": "opinion"},
-}
-
 
 def _type_name(f: dataclasses.Field) -> str:
     if f.metadata.get("kind") == "rates":
