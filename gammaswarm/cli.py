@@ -56,7 +56,7 @@ def collect_overrides(sets: Optional[List[str]]) -> dict:
 def run(
     algorithm: str = typer.Option("dmmd", help=f"one of {', '.join(ALGORITHM_NAMES)}"),
     env: str = typer.Option("easy", help=f"one of {', '.join(ENVIRONMENTS)}, or custom with --set rates=[...]"),
-    preset: str = typer.Option("literal", help="reading of the paper: literal or paper"),
+    preset: str = typer.Option("literal", help="reading of the paper: literal, paper, text or fitted (docs/reproduction.md)"),
     termination: str = typer.Option("consensus", help="consensus, opinion, or none"),
     reps: int = typer.Option(64, help="number of repetitions"),
     seed: int = typer.Option(1, help="random seed; repetition r uses SeedSequence(seed, (0, r))"),

@@ -11,8 +11,9 @@ other preset of gammaswarm.PRESETS), ``study_adoption`` and ``study_baseline``, 
 ``report/interarrival.csv`` of each grid. Writes to OUT_DIR (default docs/figures/claims):
 ``claims.md``/``claims.csv`` (one column per preset), ``unreproduced.md``,
 ``screening.md``/``screening.csv`` and ``screening.png`` (every reading of
-study_adoption), ``baseline.md`` (study_baseline), ``drops.md`` (where Fig. 3c's dips
-come from). ``--splice FILE`` replaces, in FILE, the text between each
+study_adoption), ``separation.md`` and ``sticky.md`` (what a lower separation level and
+sticky adoption cost), ``baseline.md`` (study_baseline), ``drops.md`` and
+``fig3c_adopt_rule.png`` (where Fig. 3c's dips come from), ``claims_count.md``. ``--splice FILE`` replaces, in FILE, the text between each
 ``<!-- generated: NAME -->`` and the next ``<!-- end generated -->`` by OUT_DIR/NAME, so
 docs/reproduction.md quotes the tables of the current results. Missing datasets are
 skipped with a note in the tables.
@@ -129,6 +130,7 @@ class Claim:
     needs: tuple = ()   # algorithms it needs; "opinion" if it needs opinion-selection runs
     baseline: bool = False
     converged: tuple = ()  # (algorithm, env) cells whose consensus runs must mostly end
+    measure: str = ""      # what the numbers of a cell are
 
 
 def c1(g: Grid):
@@ -137,7 +139,7 @@ def c1(g: Grid):
         n = [fully_correct(g.cell(alg, e)) for e in ENVS]
         ok_all &= all(x >= 63 for x in n)
         parts.append(f"{SHORT[alg]} {n[0]}/{n[1]}")
-    return ok_all, "fully correct of 64 (easy/difficult): " + ", ".join(parts)
+    return ok_all, ", ".join(parts)
 
 
 def c2a(g: Grid):
@@ -146,8 +148,7 @@ def c2a(g: Grid):
         n = [lead_count(g.cell(alg, e)) for e in ENVS]
         ok &= all(x >= 32 for x in n)
         parts.append(f"{SHORT[alg]} {n[0]}/{n[1]}")
-    return ok, "consensus runs with all robots decided before consensus (easy/difficult): " + \
-        ", ".join(parts)
+    return ok, ", ".join(parts)
 
 
 def c2b(g: Grid):
@@ -162,7 +163,7 @@ def c2b(g: Grid):
             ok &= op <= con + 0.01
         parts.append(f"{SHORT[alg]} {drops[-2]:+.2f}/{drops[-1]:+.2f}")
     ok &= float(np.mean(drops)) <= 0.15
-    return ok, "accuracy consensus − opinion (easy/difficult): " + ", ".join(parts)
+    return ok, ", ".join(parts)
 
 
 def c2c(g: Grid):
@@ -178,7 +179,7 @@ def c2c(g: Grid):
         med = float(gap.median())
         ok &= med <= 0.1
         parts.append(f"{e} {med:.0%}")
-    return ok, "sharing, median of (consensus − all decided) / consensus tick: " + ", ".join(parts)
+    return ok, ", ".join(parts)
 
 
 def c3a(g: Grid):
@@ -186,37 +187,35 @@ def c3a(g: Grid):
     ms, md_ = s["end_tick"].median(), d["end_tick"].median()
     a_s = s["all_decided_tick"].astype("Float64").fillna(CAP).median()
     a_d = d["all_decided_tick"].astype("Float64").fillna(CAP).median()
-    return bool(ms < md_ and a_s < a_d), (f"easy median consensus sharing {M(ms)} vs dmmd {M(md_)}; "
-                                         f"all decided {M(a_s)} vs {M(a_d)}")
+    return bool(ms < md_ and a_s < a_d), f"consensus {M(ms)} vs {M(md_)}; all decided {M(a_s)} vs {M(a_d)}"
 
 
 def c3b(g: Grid):
     a = float(g.cell("dmmd_sharing", "easy")["all_decided_tick"].astype("Float64").fillna(CAP).median())
-    return bool(2e5 <= a <= 8e5), f"sharing easy median all-decided tick {M(a)}"
+    return bool(2e5 <= a <= 8e5), M(a)
 
 
 def c3c(g: Grid):
     bad_s = sum(64 - fully_correct(g.cell("dmmd_sharing", e)) for e in ENVS)
     wrong = sum(int((g.cell("dmmd_sharing", e)["accuracy"] < 0.5).sum()) for e in ENVS)
     bad_d = sum(64 - fully_correct(g.cell("dmmd", e)) for e in ENVS)
-    return bool(wrong >= 1 and bad_s > bad_d), (f"sharing: {bad_s}/128 not fully correct, {wrong} with a "
-                                                f"wrong majority; dmmd: {bad_d}/128 not fully correct")
+    return bool(wrong >= 1 and bad_s > bad_d), f"sharing {bad_s} ({wrong} wrong majority), dmmd {bad_d}"
 
 
 def c4a(g: Grid):
     m = float(np.mean(g.opinion_end("dmmd", "easy")))
-    return bool(1.2e6 <= m <= 1.8e6), f"dmmd easy, mean opinion-selection end {M(m)}"
+    return bool(1.2e6 <= m <= 1.8e6), M(m)
 
 
 def c4b(g: Grid):
     m = float(g.cell("dmmd", "easy")["end_tick"].mean())
-    return bool(1.6e6 <= m <= 2.2e6), f"dmmd easy, mean consensus end {M(m)}"
+    return bool(1.6e6 <= m <= 2.2e6), M(m)
 
 
 def c4c(g: Grid):
     op = int((g.opinion_end("dmmd", "easy") < 2e6).sum())
     con = int((g.cell("dmmd", "easy")["end_tick"] < 2e6).sum())
-    return bool(abs(op - 55) <= 7 and abs(con - 44) <= 7), f"runs < 2×10^6: opinion {op}, consensus {con}"
+    return bool(abs(op - 55) <= 7 and abs(con - 44) <= 7), f"{op}, {con}"
 
 
 def c5(g: Grid):
@@ -230,20 +229,19 @@ def q(s: pd.Series, p: float) -> float:
 def c6a(g: Grid):
     med = {a: q(g.events(a, "easy"), 0.5) for a in ("dmmd", "baseline", "dmmd_high_prior")}
     ok = med["dmmd"] < med["baseline"] and med["dmmd"] < med["dmmd_high_prior"]
-    return bool(ok), "easy medians: " + ", ".join(f"{SHORT[a]} {v:,.0f}" for a, v in med.items())
+    return bool(ok), ", ".join(f"{SHORT[a]} {v:,.0f}" for a, v in med.items())
 
 
 def c6b(g: Grid):
     med = {a: q(g.events(a, "difficult"), 0.5) for a in ("dmmd", "baseline", "dmmd_high_prior")}
     ratio = max(med.values()) / min(med.values())
-    return bool(ratio <= 1.25), ("difficult medians: " + ", ".join(f"{SHORT[a]} {v:,.0f}" for a, v in med.items())
-                                 + f" (max/min {ratio:.2f})")
+    return bool(ratio <= 1.25), ", ".join(f"{SHORT[a]} {v:,.0f}" for a, v in med.items()) + f" ({ratio:.2f})"
 
 
 def c6c(g: Grid):
     q3 = {a: q(g.events(a, "difficult"), 0.75) for a in ("dmmd", "baseline", "dmmd_high_prior")}
     ok = q3["baseline"] > 1.5 * max(q3["dmmd"], q3["dmmd_high_prior"])
-    return bool(ok), "difficult Q3: " + ", ".join(f"{SHORT[a]} {v:,.0f}" for a, v in q3.items())
+    return bool(ok), ", ".join(f"{SHORT[a]} {v:,.0f}" for a, v in q3.items())
 
 
 def e1(g: Grid):
@@ -251,8 +249,8 @@ def e1(g: Grid):
     for e in ENVS:
         d, b = g.cell("dmmd", e)["end_tick"].median(), g.cell("baseline", e)["end_tick"].median()
         ok &= d < b
-        parts.append(f"{e} dmmd {M(d)} vs base {M(b)}")
-    return bool(ok), "median consensus: " + "; ".join(parts)
+        parts.append(f"{M(d)} vs {M(b)}")
+    return bool(ok), "; ".join(parts)
 
 
 def e2(g: Grid):
@@ -261,8 +259,7 @@ def e2(g: Grid):
     ratio = hd["end_tick"].median() / dd["end_tick"].median()
     acc_h, acc_d = hd["accuracy"].mean(), dd["accuracy"].mean()
     ok = he > de and 0.8 <= ratio <= 1.25 and acc_h >= acc_d - 0.05
-    return bool(ok), (f"easy median HP {M(he)} vs dmmd {M(de)}; difficult median ratio {ratio:.2f}, "
-                      f"accuracy {acc_h:.2f} vs {acc_d:.2f}")
+    return bool(ok), f"{M(he)} vs {M(de)}; {ratio:.2f}; {acc_h:.2f} vs {acc_d:.2f}"
 
 
 def e3(g: Grid):
@@ -271,58 +268,75 @@ def e3(g: Grid):
         a, b = g.cell(alg, "easy")["end_tick"].median(), g.cell(alg, "difficult")["end_tick"].median()
         ok &= b > a
         parts.append(f"{SHORT[alg]} {M(a)} → {M(b)}")
-    return bool(ok), "median consensus easy → difficult: " + ", ".join(parts)
+    return bool(ok), ", ".join(parts)
 
 
 CLAIMS = [
     Claim("1", "consensus: every algorithm but sharing always correct, both environments",
           "dmmd, high prior and baseline each ≥ 63/64 runs fully correct (consensus on the safe area) in "
-          "both environments", c1, ("dmmd", "dmmd_high_prior", "baseline"), baseline=True),
+          "both environments", c1, ("dmmd", "dmmd_high_prior", "baseline"), baseline=True,
+          measure="fully correct of 64, easy/difficult"),
     Claim("2a", "opinion selection ends sooner",
           "in each of those six cells, ≥ 32/64 consensus runs had every robot decided strictly before "
           "consensus (where the opinion-selection run with the same random stream stops)", c2a,
-          ("dmmd", "dmmd_high_prior", "baseline"), baseline=True),
+          ("dmmd", "dmmd_high_prior", "baseline"), baseline=True,
+          measure="consensus runs of 64 with every robot decided before consensus, easy/difficult"),
     Claim("2b", "… with slightly lower accuracy",
           "opinion-selection accuracy ≤ consensus accuracy (+0.01) in each of the six cells, and lower by "
           "≤ 0.15 on average", c2b, ("dmmd", "dmmd_high_prior", "baseline", "opinion"), baseline=True,
-          converged=tuple((a, e) for a in ("dmmd", "dmmd_high_prior", "baseline") for e in ENVS)),
+          converged=tuple((a, e) for a in ("dmmd", "dmmd_high_prior", "baseline") for e in ENVS),
+          measure="accuracy consensus − opinion selection, easy/difficult"),
     Claim("2c", "no difference between the criteria for sharing",
           "sharing: median of (consensus tick − all-decided tick) / consensus tick ≤ 10% in both "
           "environments", c2c, ("dmmd_sharing",),
-          converged=(("dmmd_sharing", "easy"), ("dmmd_sharing", "difficult"))),
+          converged=(("dmmd_sharing", "easy"), ("dmmd_sharing", "difficult")),
+          measure="sharing, median (consensus − all-decided tick) / consensus tick: easy, difficult"),
     Claim("3a", "sharing is faster", "easy: sharing's median consensus tick and median all-decided "
-          "tick below dmmd's", c3a, ("dmmd", "dmmd_sharing"), converged=(("dmmd", "easy"), ("dmmd_sharing", "easy"))),
+          "tick below dmmd's", c3a, ("dmmd", "dmmd_sharing"), converged=(("dmmd", "easy"), ("dmmd_sharing", "easy")),
+          measure="easy medians, sharing vs dmmd"),
     Claim("3b", "sharing: complete opinions around 4×10^5", "sharing easy: median all-decided tick in "
-          "[2, 8]×10^5", c3b, ("dmmd_sharing",), converged=(("dmmd_sharing", "easy"),)),
+          "[2, 8]×10^5", c3b, ("dmmd_sharing",), converged=(("dmmd_sharing", "easy"),),
+          measure="sharing easy, median all-decided tick"),
     Claim("3c", "sharing sometimes wrong", "≥ 1 of sharing's 128 consensus runs ends with a wrong "
-          "majority, and sharing has more runs not fully correct than dmmd", c3c, ("dmmd", "dmmd_sharing")),
+          "majority, and sharing has more runs not fully correct than dmmd", c3c, ("dmmd", "dmmd_sharing"),
+          measure="runs of 128 not fully correct"),
     Claim("4a", "dmmd easy: all robots decided after ≈1.5×10^6", "mean opinion-selection end in "
-          "[1.2, 1.8]×10^6", c4a, ("dmmd",), converged=(("dmmd", "easy"),)),
+          "[1.2, 1.8]×10^6", c4a, ("dmmd",), converged=(("dmmd", "easy"),),
+          measure="dmmd easy, mean opinion-selection end"),
     Claim("4b", "dmmd easy: mean consensus 1.9×10^6", "mean consensus end in [1.6, 2.2]×10^6", c4b,
-          ("dmmd",), converged=(("dmmd", "easy"),)),
+          ("dmmd",), converged=(("dmmd", "easy"),),
+          measure="dmmd easy, mean consensus end"),
     Claim("4c", "dmmd easy: 55 (opinion) and 44 (consensus) of 64 runs end below 2×10^6",
           "both counts within ±7 (about 2 binomial standard deviations)", c4c, ("dmmd",),
-          converged=(("dmmd", "easy"),)),
+          converged=(("dmmd", "easy"),),
+          measure="dmmd easy runs < 2×10^6: opinion, consensus"),
     Claim("5", "measured interarrival times biased short in both areas", "typical dmmd run (report "
-          "--resimulate): sample mean < 0.8 × true mean in both areas, both environments", c5, ("dmmd",)),
+          "--resimulate): sample mean < 0.8 × true mean in both areas, both environments", c5, ("dmmd",),
+          measure="typical dmmd run, sample mean / true mean: e(asy)/d(ifficult), area"),
     Claim("6a", "easy: dmmd observes the fewest events", "easy, both criteria pooled: dmmd's median "
           "events below baseline's and high prior's", c6a, ("dmmd", "dmmd_high_prior", "baseline"),
-          baseline=True, converged=(("dmmd", "easy"), ("dmmd_high_prior", "easy"), ("baseline", "easy"))),
+          baseline=True, converged=(("dmmd", "easy"), ("dmmd_high_prior", "easy"), ("baseline", "easy")),
+          measure="easy, median events per run"),
     Claim("6b", "difficult: medians of events similar", "difficult: the three medians within a factor "
-          "1.25", c6b, ("dmmd", "dmmd_high_prior", "baseline"), baseline=True),
+          "1.25", c6b, ("dmmd", "dmmd_high_prior", "baseline"), baseline=True,
+          measure="difficult, median events per run (max/min)"),
     Claim("6c", "difficult: baseline's 3rd quartile much higher", "difficult: baseline's Q3 > 1.5 × "
-          "dmmd's and high prior's", c6c, ("dmmd", "dmmd_high_prior", "baseline"), baseline=True),
+          "dmmd's and high prior's", c6c, ("dmmd", "dmmd_high_prior", "baseline"), baseline=True,
+          measure="difficult, Q3 of events per run"),
     Claim("E1", "time to consensus reduced compared to baseline", "dmmd's median consensus tick below "
           "baseline's in both environments", e1, ("dmmd", "baseline"), baseline=True,
-          converged=(("dmmd", "easy"), ("dmmd", "difficult"), ("baseline", "easy"), ("baseline", "difficult"))),
+          converged=(("dmmd", "easy"), ("dmmd", "difficult"), ("baseline", "easy"), ("baseline", "difficult")),
+          measure="median consensus tick dmmd vs baseline: easy; difficult"),
     Claim("E2", "high prior: delayed in easy; in difficult no significant difference in time, "
           "accuracy matching dmmd", "easy: high prior's median consensus tick above dmmd's; difficult: "
           "median ratio in [0.8, 1.25] and accuracy ≥ dmmd's − 0.05", e2, ("dmmd", "dmmd_high_prior"),
           converged=(("dmmd", "easy"), ("dmmd", "difficult"), ("dmmd_high_prior", "easy"),
-                     ("dmmd_high_prior", "difficult"))),
+                     ("dmmd_high_prior", "difficult")),
+          measure="median consensus easy HP vs dmmd; difficult HP/dmmd; accuracy difficult HP vs dmmd"),
     Claim("E3", "termination times of dmmd and baseline higher in difficult", "median consensus tick "
           "difficult > easy for dmmd and baseline", e3, ("dmmd", "baseline"), baseline=True,
-          converged=(("dmmd", "easy"), ("dmmd", "difficult"), ("baseline", "easy"), ("baseline", "difficult"))),
+          converged=(("dmmd", "easy"), ("dmmd", "difficult"), ("baseline", "easy"), ("baseline", "difficult")),
+          measure="median consensus tick easy → difficult"),
 ]
 
 
@@ -336,7 +350,7 @@ def unconverged(g: Grid, cells) -> str | None:
         to = int((g.cell(alg, env)["reason"] == "timeout").sum())
         if to > MAX_TIMEOUTS:
             bad.append(f"{SHORT[alg]} {env} {to}")
-    return ("not converged (timeouts of 64: " + ", ".join(bad) + ")") if bad else None
+    return ("not converged (timeouts: " + ", ".join(bad) + ")") if bad else None
 
 
 def judge(claim: Claim, g: Grid):
@@ -374,7 +388,7 @@ def bias_of(name: str):
         return None, f"no bias column in {path}"
     vals = {(str(r["setting"]).split()[0], int(r["area"])): float(r[col]) for _, r in t.iterrows()}
     ok = len(vals) >= 4 and all(v < 0.8 for v in vals.values())
-    return ok, "sample mean / true mean: " + ", ".join(f"{e} area {a} {v:.2f}" for (e, a), v in vals.items())
+    return ok, ", ".join(f"{e[0]}{a} {v:.2f}" for (e, a), v in vals.items())
 
 
 # ------------------------------------------------------------------ outputs
@@ -395,7 +409,7 @@ def presets_with_grids() -> dict[str, Grid]:
 def claims_table(grids: dict[str, Grid]) -> pd.DataFrame:
     rows = []
     for c in CLAIMS:
-        row = {"#": c.id, "paper": c.paper, "criterion": c.criterion}
+        row = {"#": c.id, "paper": c.paper, "criterion (numbers)": f"{c.criterion} ({c.measure})"}
         for preset, g in grids.items():
             ok, text = judge(c, g)
             row[f"`{preset}`"] = f"{mark(ok)} {text}"
@@ -456,9 +470,10 @@ def screening(base: pd.DataFrame | None) -> pd.DataFrame | None:
 
 
 def screening_md(t: pd.DataFrame) -> str:
-    show = t.sort_values(["score", "adoption"], ascending=[False, True], kind="stable")
-    cols = ["adoption", "ci_window", "time_scale", "separation_level", "score", "passed",
-            "score_base_per_area",
+    sort = [c for c in ("score_base_per_area", "score") if c in t.columns]
+    show = t.sort_values(sort, ascending=False, kind="stable")
+    cols = ["adoption", "ci_window", "time_scale", "separation_level", "score_base_per_area",
+            "passed_base_per_area", "score", "passed",
             "dmmd easy", "dmmd difficult", "sharing easy", "sharing difficult", "HP easy",
             "HP difficult", "dmmd easy mean", "dmmd easy all decided (mean)"]
     out = show[cols].copy()
@@ -589,6 +604,29 @@ def drops_figure(path: Path) -> None:
     fig.savefig(path, dpi=90)
 
 
+def sticky_md() -> str:
+    """What sticky adoption does to accuracy: study_adoption, ci_window 0, per time_scale
+    and separation_level: high prior difficult fully correct, dmmd difficult and easy runs
+    with a wrong majority, belief_change against sticky."""
+    runs = open_runs("study_adoption")
+    if runs is None:
+        return "(study_adoption missing)"
+    runs = runs[(runs["ci_window"] == 0) & runs["vote_adopt"].astype(bool)]
+    rows = []
+    for (ts, sep), g in runs.groupby(["time_scale", "separation_level"], sort=True):
+        row = {"time_scale": f"{ts:g}", "separation_level": f"{sep:g}"}
+        for rule in ("belief_change", "sticky"):
+            h = g[g["adopt_rule"] == rule]
+            hp = h[(h["algorithm"] == "dmmd_high_prior") & (h["env"] == "difficult")]
+            dd = h[(h["algorithm"] == "dmmd") & (h["env"] == "difficult")]
+            de = h[(h["algorithm"] == "dmmd") & (h["env"] == "easy")]
+            row[f"{rule}: HP difficult fully correct"] = f"{fully_correct(hp)}/64"
+            row[f"{rule}: dmmd wrong majority, easy / difficult"] = (
+                f"{int((de['accuracy'] < 0.5).sum())} / {int((dd['accuracy'] < 0.5).sum())}")
+        rows.append(row)
+    return md(pd.DataFrame(rows))
+
+
 def separation_md(screen: pd.DataFrame | None) -> str:
     """What the opinion test's level costs: study_adoption at paper's window and time scale."""
     runs = open_runs("study_adoption")
@@ -627,7 +665,8 @@ def unreproduced_md(table: pd.DataFrame, screen: pd.DataFrame | None, grids) -> 
         oks = [row[f"_ok_{p}"] for p in grids]
         if any(o is True for o in oks):
             continue
-        nums = "; ".join(f"`{p}`: {row[f'`{p}`'][2:]}" for p in grids)
+        measure = next(c.measure for c in CLAIMS if c.id == row["#"])
+        nums = f"{measure}: " + "; ".join(f"`{p}` {row[f'`{p}`'][2:]}" for p in grids)
         if screen is not None and row["#"] in screen.columns:
             hit = screen[screen[row["#"]] == True]  # noqa: E712
             which = "none" if hit.empty else f"{len(hit)}: " + "; ".join(reading_label(r) for _, r in hit.iterrows())
@@ -685,6 +724,7 @@ def main() -> None:
         (OUT / "screening.md").write_text(screening_md(screen) + "\n")
         screening_figure(screen, OUT / "screening.png")
         (OUT / "separation.md").write_text(separation_md(screen) + "\n")
+        (OUT / "sticky.md").write_text(sticky_md() + "\n")
     if base is not None:
         (OUT / "baseline.md").write_text(baseline_md(base) + "\n")
     if grids:
