@@ -49,7 +49,7 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     if engine not in ("fast", "reference"):
         raise ConfigError(f"engine must be 'fast' or 'reference', got {engine!r}")
     from .memory import batch_reps
-    chunk = batch_reps(p, reps, samples=samples, robots=robots)
+    chunk = batch_reps(p, reps, samples=samples, robots=robots, events=events)
     if chunk < reps:  # too large for memory at once: blocks of repetitions, same rows
         return Result.concat([
             simulate(p, reps=min(chunk, reps - i), seed=seed, point=point, first_rep=first_rep + i,

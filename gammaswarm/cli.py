@@ -57,7 +57,7 @@ def run(
     algorithm: Optional[str] = typer.Option(None, help=f"one of {', '.join(ALGORITHM_NAMES)} (default dmmd)"),
     env: Optional[str] = typer.Option(None, help=f"one of {', '.join(ENVIRONMENTS)}, or custom with "
                                       f"--set rates=[...] (default easy)"),
-    preset: Optional[str] = typer.Option(None, help="reading of the paper: literal or paper (default literal)"),
+    preset: Optional[str] = typer.Option(None, help="reading of the paper: literal, paper, text or fitted (docs/reproduction.md; default literal)"),
     termination: Optional[str] = typer.Option(None, help="consensus, opinion, or none (default consensus)"),
     reps: int = typer.Option(64, parser=integer(1), metavar="INTEGER", help="number of repetitions"),
     seed: int = typer.Option(1, parser=integer(0), metavar="INTEGER",

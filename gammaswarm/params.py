@@ -6,7 +6,9 @@ Every name here is public (CLI ``--set``, sweep files, Parquet columns) and come
     defaults < preset < algorithm < env < explicit overrides
 
 ``preset`` names a reading of the paper (``literal``: SPEC.md as written; ``paper``:
-the reading that best reproduces the paper's claims, see ``docs/reproduction.md``).
+the reading chosen by the first reproduction study; ``text``: SPEC.md plus readings of the
+paper's sentences only; ``fitted``: the reading of the second study that reproduces the
+most claims; see ``docs/reproduction.md``).
 ``algorithm`` and ``env`` name the paper's algorithms and environments.
 """
 
@@ -34,6 +36,30 @@ class ConfigError(ValueError):
     """A configuration problem, reported to the user as one line."""
 
 
+# Preset layer: readings of the paper's ambiguous rules. "literal" is SPEC.md section 2 as
+# written; "paper" is the reading chosen by the reproduction study (docs/reproduction.md).
+PRESETS: dict[str, dict[str, Any]] = {
+    "literal": {},
+    # Chosen by sweeping the [choice] parameters against the paper's claims
+    # (docs/reproduction.md, sweeps/study_*.toml): full posterior instead of the 10-sample
+    # window, adoption of the vote's winner, a 3x larger time scale for t_diss (the nest is
+    # otherwise almost always empty), and t_diss from the opinion's interval.
+    "paper": {"ci_window": 0, "vote_adopt": True, "time_scale": 3000.0, "diss_width": "opinion"},
+    # The second reading study (docs/reproduction.md, "The second reading study";
+    # sweeps/study_adoption.toml, sweeps/study_baseline.toml):
+    # "text": SPEC.md plus two readings of the paper's own sentences, nothing fitted: the
+    # vote's winner becomes the opinion (DMMD), and "retract" applies to an opinion that
+    # separation gave (an adopted one is kept until own intervals separate).
+    "text": {"vote_adopt": True, "adopt_rule": "sticky"},
+    # "fitted": the reading of the study that reproduces the most claims (ties: fewest
+    # departures from "paper"): paper's window and time scale, sticky adoption, the opinion
+    # test at level 0.5, and the baseline's timer and events rule per area.
+    "fitted": {"ci_window": 0, "vote_adopt": True, "adopt_rule": "sticky", "time_scale": 3000.0,
+               "diss_width": "opinion", "separation_level": 0.5, "base_timer": "per_area",
+               "base_rule": "per_area"},
+}
+
+
 #: shapes a parameter value can have (``shape`` metadata). It drives validation, ``--set``
 #: parsing, ``--help``, design grids and the Parquet columns (gammaswarm/result.py):
 #: ``scalar`` one value; ``per_area`` a list with one number per area (a JSON column plus
@@ -43,9 +69,12 @@ SHAPES = ("scalar", "per_area", "schedule")
 
 
 def _p(default: Any, help: str, shape: str = "scalar", choices: tuple[str, ...] = (), lo=None,
-       lo_open: bool = False, hi=None, hi_open: bool = False, column: str | None = None) -> Any:
+       lo_open: bool = False, hi=None, hi_open: bool = False, column: str | None = None,
+       follows: str | None = None) -> Any:
+    """A parameter field. ``follows``: the name of another parameter whose value this one
+    takes when it is not set explicitly (by a preset, an algorithm or the user)."""
     meta = {"help": help, "shape": shape, "choices": choices, "lo": lo, "lo_open": lo_open,
-            "hi": hi, "hi_open": hi_open, "column": column}
+            "hi": hi, "hi_open": hi_open, "column": column, "follows": follows}
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -64,8 +93,8 @@ class Params:
     algorithm: str = _p("dmmd", "decision algorithm", choices=ALGORITHM_NAMES)
     env: str = _p("easy", "named environment setting `rates` (easy, difficult, custom)",
                   choices=("easy", "difficult", "custom"))
-    preset: str = _p("literal", "reading of the paper: literal (SPEC.md as written) or paper",
-                     choices=("literal", "paper"))
+    preset: str = _p("literal", "reading of the paper: literal (SPEC.md as written), paper, text "
+                     "or fitted (docs/reproduction.md)", choices=tuple(PRESETS))
     rates: tuple = _p((1 / 20000, 1 / 10000), "hazard rate per tick of each area; argmin is correct",
                       shape="per_area", lo=0, lo_open=True, column="rate")
     n_robots: int = _p(50, "swarm size N", lo=1)
@@ -93,6 +122,9 @@ class Params:
     ci_window: int = _p(10, "ring buffer of own samples (visits for exposure); 0 keeps all", lo=0)
     ci_level: float = _p(0.95, "level of the equal-tailed credible interval", lo=0, lo_open=True,
                          hi=1, hi_open=True)
+    separation_level: float = _p(0.95, "level of the intervals of the opinion (separation) test; "
+                                 "ci_level still sets t_obs and t_diss", lo=0, lo_open=True, hi=1,
+                                 hi_open=True, follows="ci_level")
     # --- dissemination -----------------------------------------------------------
     c_diss: float = _p(500.0, "t_diss = min(c_diss / (w + diss_offset), t_diss_max)", lo=0, lo_open=True)
     diss_offset: float = _p(0.2, "offset added to the scaled CI width w", lo=0, lo_open=True)
@@ -105,18 +137,26 @@ class Params:
                              hi_open=True)
     # --- choosing where to go ----------------------------------------------------
     warmup_samples: int = _p(8, "ignore votes until this many own samples in every area", lo=0)
-    vote_adopt: bool = _p(False, "adopt the vote's winner as opinion until the next belief change")
+    vote_adopt: bool = _p(False, "adopt the vote's winner as opinion (kept as adopt_rule says)")
+    adopt_rule: str = _p("belief_change", "with vote_adopt: drop the adopted opinion at the next belief "
+                         "change, or keep it (sticky) until own intervals separate or a vote replaces it",
+                         choices=("belief_change", "sticky"))
     obs_factor: float = _p(2.0, "t_obs = obs_factor * hi(target)", lo=0, lo_open=True)
     share_weight: float = _p(0.5, "dmmd_sharing: weight of the nest mean in the shared update",
                              lo=0, hi=1)
     # --- baseline ----------------------------------------------------------------
     base_t_obs: float = _p(1000.0, "baseline: initial observation timer", lo=1)
+    base_timer: str = _p("shared", "baseline: one observation timer for all areas, or one per area",
+                         choices=("shared", "per_area"))
     base_balance: int = _p(5, "baseline: visit the least visited area when counts differ by more",
                            lo=0)
     base_min_visits: int = _p(10, "baseline: visits per area before an opinion is possible", lo=1)
     base_window: int = _p(10, "baseline: number of last visits the event-count rule looks at", lo=1)
     base_events_lo: int = _p(8, "baseline: least events in the last base_window visits", lo=0)
     base_events_hi: int = _p(16, "baseline: most events in the last base_window visits", lo=0)
+    base_rule: str = _p("pooled", "baseline: the events rule over the last base_window visits to any "
+                        "area (pooled), or over each area's last base_window visits (per_area)",
+                        choices=("pooled", "per_area"))
     # --- run control -------------------------------------------------------------
     termination: str = _p("consensus", "stop at consensus, opinion (no robot undecided), or none",
                           choices=("consensus", "opinion", "none"))
@@ -155,7 +195,13 @@ class Params:
         return d
 
     def replace(self, **overrides: Any) -> "Params":
-        return make_params(self.to_dict() | overrides)
+        """A copy with ``overrides``. A parameter that follows another (``separation_level``
+        follows ``ci_level``) and equals it keeps following it when only the other changes."""
+        d = self.to_dict()
+        for name, leader in FOLLOWERS.items():
+            if leader in overrides and name not in overrides and d[name] == d[leader]:
+                del d[name]
+        return make_params(d | overrides)
 
 
 def correct_area_of(rates) -> int:
@@ -166,6 +212,9 @@ def correct_area_of(rates) -> int:
 
 
 PARAMETERS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Params)}
+# parameter -> the parameter whose value it takes unless set explicitly
+FOLLOWERS: dict[str, str] = {n: f.metadata["follows"] for n, f in PARAMETERS.items()
+                             if f.metadata.get("follows")}
 _DEFAULTS = {name: (f.default if f.default is not dataclasses.MISSING else f.default_factory())
              for name, f in PARAMETERS.items()}
 
@@ -176,18 +225,6 @@ ENVIRONMENTS: dict[str, tuple[float, ...]] = {
 
 # Algorithm layer: parameter defaults an algorithm brings (gammaswarm/algorithms.py).
 ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {n: a.defaults for n, a in ALGORITHMS.items()}
-
-# Preset layer: readings of the paper's ambiguous rules. "literal" is SPEC.md section 2 as
-# written; "paper" is the reading chosen by the reproduction study (docs/reproduction.md).
-PRESETS: dict[str, dict[str, Any]] = {
-    "literal": {},
-    # Chosen by sweeping the [choice] parameters against the paper's claims
-    # (docs/reproduction.md, sweeps/study_*.toml): full posterior instead of the 10-sample
-    # window, adoption of the vote's winner, a 3x larger time scale for t_diss (the nest is
-    # otherwise almost always empty), and t_diss from the opinion's interval.
-    "paper": {"ci_window": 0, "vote_adopt": True, "time_scale": 3000.0, "diss_width": "opinion"},
-}
-
 
 def _type_name(f: dataclasses.Field) -> str:
     shape = f.metadata["shape"]
@@ -327,6 +364,9 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     if env is not None and env != "custom":
         layered["rates"] = ENVIRONMENTS[env]
     layered.update(values)
+    for name, leader in FOLLOWERS.items():
+        if name not in values and name not in PRESETS[preset] and name not in ALGORITHM_DEFAULTS[algorithm]:
+            layered[name] = layered[leader]
     if env is None:
         layered["env"] = next((n for n, r in ENVIRONMENTS.items() if tuple(r) == tuple(layered["rates"])),
                               "custom")
@@ -396,5 +436,7 @@ def parameter_help() -> list[tuple[str, str, str, str]]:
             default = "[" + ", ".join(f"{r:g}" for r in default) + "]"
         elif isinstance(default, bool):
             default = str(default).lower()
+        if f.metadata.get("follows"):
+            default = f"= {f.metadata['follows']}"
         rows.append((name, _type_name(f), str(default), f.metadata["help"]))
     return rows

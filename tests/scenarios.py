@@ -109,4 +109,17 @@ SCENARIOS: dict[str, dict] = {
     "forget": _s(algorithm="dmmd", **(_EASY | dict(forget=0.05, ci_window=0))),
     "forget_exposure": _s(algorithm="dmmd", **(_DIFF | dict(forget=0.02, estimator="exposure",
                                                              ci_window=0))),
+    # second reading study (issue 10): an adopted opinion kept until own intervals
+    # separate; the opinion test at its own level (0.5: below a = 3.4 the mode can lie
+    # outside the interval); the baseline's timer and events rule per area
+    "sticky": _s(algorithm="dmmd", **(_EASY | dict(vote_adopt=True, adopt_rule="sticky"))),
+    "sticky_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(vote_adopt=True, adopt_rule="sticky",
+                                                                    separation_level=0.99))),
+    "separation_level": _s(algorithm="dmmd", **(_EASY | dict(separation_level=0.5))),
+    "separation_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(separation_level=0.8,
+                                                                        ci_window=0))),
+    "baseline_timer": _s(algorithm="baseline", **(_EASY | dict(base_timer="per_area")), **_BASE),
+    "baseline_rule": _s(algorithm="baseline", **(_EASY | dict(base_rule="per_area")), **_BASE),
+    "baseline_per_area": _s(algorithm="baseline", **(_DIFF | dict(base_timer="per_area",
+                                                                   base_rule="per_area")), **_BASE),
 }

@@ -23,7 +23,7 @@ from ..seeding import rep_states, sense_states, world_states
 from ..system import usable_cores
 from .layout import (allocate_output, allocate_state, event_capacity_guess, kernel_params,
                      sample_capacity_guess)
-from .quantile import tables
+from .quantile import run_tables
 
 __all__ = ["run_batch"]
 
@@ -86,7 +86,7 @@ def _run(p: Params, kp, streams, capacity: int, event_capacity: int, threads: in
     out = allocate_output(p, reps, capacity, event_capacity)
     from .kernel import run_reps
 
-    tab = tables(p.ci_level)
+    tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)

@@ -15,11 +15,11 @@ memorylessness: robots start and stop measuring at whole ticks).
 from .jit import step
 
 from .belief import add_to_window
-from .layout import ESTIMATORS
 from .rng import exponential, randint, uniform
 from .world import NO_EVENT, tick_of
 
-INTERARRIVAL = ESTIMATORS["interarrival"]
+#: estimator codes (layout.ESTIMATORS maps the names to these)
+INTERARRIVAL, EXPOSURE = 0, 1
 
 
 @step
