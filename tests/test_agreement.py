@@ -31,9 +31,9 @@ with a test that is valid for that:
   data, where a naive pooled KS rejects a true null far too often.
 
 Significance level. All comparisons of this file form one family: ``N_COMPARISONS``
-tests (counted from the metric lists: 372 for the 34 scenarios), family-wise error rate
+tests (counted from the metric lists: 446 for the 41 scenarios), family-wise error rate
 FAMILY_ALPHA = 0.01 by Bonferroni, so each test rejects at
-``ALPHA = 0.01 / N_COMPARISONS`` (2.7e-5). A failure therefore means (with 99%
+``ALPHA = 0.01 / N_COMPARISONS`` (2.2e-5). A failure therefore means (with 99%
 confidence for the whole file) a real difference in distribution between the engine and
 the twin; the seeds are fixed, so a pass is reproducible. Heavy tails (end_tick of
 ci_window0, timeouts) do not bias KS, which is rank based; they only cost power.
