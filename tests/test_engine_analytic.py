@@ -25,7 +25,8 @@ from scipy import special, stats
 import gammaswarm as gs
 import gammaswarm.engine as engine
 from gammaswarm.engine import belief
-from gammaswarm.engine.quantile import (INTERP_MIN, TABLE_SIZE, credible_interval, gammaincinv,
+from gammaswarm.engine import quantile
+from gammaswarm.engine.quantile import (FLAG_BASE, TABLE_SIZE, credible_interval, gammaincinv,
                                        inv_quantiles, tables)
 from gammaswarm.params import make_params
 
@@ -276,6 +277,18 @@ def test_gammaincinv_matches_scipy():
     assert worst < 1e-10, worst
 
 
+def test_gammaincinv_deep_tails():
+    """The Halley iteration on a dense (a, p) grid reaching p = 1e-9 and 1 - 1e-9: its
+    Wilson-Hilferty start is far off in the deep lower tail (a ~ 2-4, p < 1e-5 once gave
+    errors of 10^6 relative); the small-x start covers it."""
+    a = np.geomspace(0.05, 1e5, 240)
+    p = np.concatenate([np.geomspace(1e-9, 0.5, 50), 1 - np.geomspace(1e-9, 0.5, 50)])
+    got = np.array([[gammaincinv(x, q) for q in p] for x in a])
+    want = special.gammaincinv(a[:, None], p[None, :])
+    rel = np.abs(got / want - 1)
+    assert rel.max() < 1e-10, np.unravel_index(rel.argmax(), rel.shape)
+
+
 @pytest.mark.parametrize("level", LEVELS)
 def test_credible_interval_is_invgamma_ppf(level):
     tab = tables(level)
@@ -288,23 +301,41 @@ def test_credible_interval_is_invgamma_ppf(level):
             assert hi == pytest.approx(d.ppf(p_hi), rel=1e-10), (a, b)
 
 
-@pytest.mark.parametrize("level", [0.5, 0.95, 0.999])
-def test_fractional_a_quantiles_dense(level):
-    """Every path a fractional a can take (belief sharing), on a dense grid: Halley from
-    the interpolated start (a < INTERP_MIN) and beyond the table, to 1e-10 relative; the
-    cubic interpolation of the table (INTERP_MIN <= a < TABLE_SIZE - 2) to its documented
-    1e-9 (measured worst: 8e-10 at a ~ 64.5, level 0.999; it falls as a^-3.5)."""
-    tab = tables(level)
-    p_hi, p_lo = (1 + level) / 2, (1 - level) / 2
-    a = np.concatenate([np.arange(0.05, 2.0, 0.0137), np.arange(2.0, 4200.0, 0.731),
-                        np.arange(INTERP_MIN - 1, INTERP_MIN + 40, 0.0173)])
+DENSE_LEVELS = [0.01, 0.3, 0.5, 0.8, 0.9, 0.95, 0.99, 0.999, 0.9999]
+
+
+@pytest.mark.parametrize("fine", [True, False], ids=["quintic", "halley"])
+def test_fractional_a_quantiles_dense(fine):
+    """Every path a fractional a can take (belief sharing, a fractional prior_a), on a
+    dense grid of a and of levels, to 1e-10 relative of scipy: the certified quintics
+    (fine=True; where certification fails, 0.9999 below a = 2, Halley), and the Halley
+    path alone (fine=False, the path the quintics replace)."""
+    a = np.concatenate([np.arange(0.05, 1.0, 0.0137), np.arange(1.0, 64.0, 0.00731),
+                        np.arange(64.0, 4200.0, 0.377)])
     a = a[a != np.floor(a)]
-    got = np.array([inv_quantiles(x, tab, p_hi, p_lo) for x in a])
-    want = np.stack([special.gammaincinv(a, p_hi), special.gammaincinv(a, p_lo)], axis=1)
-    rel = np.abs(got / want - 1).max(axis=1)
-    interp = (a >= INTERP_MIN) & (a < TABLE_SIZE - 2)
-    assert rel[~interp].max() < 1e-10, a[~interp][rel[~interp].argmax()]
-    assert rel[interp].max() < 1e-9, a[interp][rel[interp].argmax()]
+    for level in DENSE_LEVELS:
+        tab = tables(level, fine=fine)
+        p_hi, p_lo = (1 + level) / 2, (1 - level) / 2
+        got = np.array([inv_quantiles(x, tab, p_hi, p_lo) for x in a])
+        want = np.stack([special.gammaincinv(a, p_hi), special.gammaincinv(a, p_lo)], axis=1)
+        rel = np.abs(got / want - 1).max(axis=1)
+        assert rel.max() < 1e-10, (level, a[rel.argmax()], rel.max())
+
+
+def test_quintics_are_certified_and_certification_bites():
+    """The quintic regions are on for the levels one uses (so the dense test above tests
+    them, not Halley), off when not asked for, and off when the polynomials are wrong:
+    a one-part-in-10^9 error in the node-to-coefficient matrix fails certification."""
+    for level in (0.5, 0.8, 0.9, 0.95, 0.99, 0.999):
+        assert (tables(level)[0, FLAG_BASE:] == 1.0).all(), level
+        assert (tables(level, fine=False)[0, FLAG_BASE:] == 0.0).all(), level
+    good = quantile._FROM_NODES
+    try:
+        quantile._FROM_NODES = good * (1 + 1e-9)
+        assert (tables.__wrapped__(0.95)[0, FLAG_BASE:] == 0.0).all()
+    finally:
+        quantile._FROM_NODES = good
+    assert (tables.__wrapped__(0.95)[0, FLAG_BASE:] == 1.0).all()
 
 
 @pytest.mark.parametrize("level", [0.95, 0.8])
@@ -314,8 +345,8 @@ def test_table_path_equals_scipy(level):
     tab = tables(level)
     p_hi, p_lo = (1 + level) / 2, (1 - level) / 2
     j = np.arange(1, TABLE_SIZE)
-    assert np.array_equal(tab[0, 1:], special.gammaincinv(j.astype(float), p_hi))
-    assert np.array_equal(tab[1, 1:], special.gammaincinv(j.astype(float), p_lo))
+    assert np.array_equal(tab[0, 1:TABLE_SIZE], special.gammaincinv(j.astype(float), p_hi))
+    assert np.array_equal(tab[1, 1:TABLE_SIZE], special.gammaincinv(j.astype(float), p_lo))
     for a in (1, 2, 3, 10, 123, 4095):
         g_hi, g_lo = inv_quantiles(float(a), tab, p_hi, p_lo)
         assert (g_hi, g_lo) == (special.gammaincinv(a, p_hi), special.gammaincinv(a, p_lo))
@@ -325,7 +356,7 @@ def test_table_path_equals_scipy(level):
 
 def test_engine_intervals_in_runs_are_scipy():
     """The (a, b) a run ends with give the interval scipy gives (non-integer a from
-    sharing goes through the Halley iteration): t_obs of a lone robot's next visit."""
+    sharing goes through the certified quintic): t_obs of a lone robot's next visit."""
     p = make_params(SCENARIOS["sharing_easy"] | dict(termination="none", max_ticks=10_000))
     rob = sim(p, reps=3, seed=2, robots=True).robots
     tab = tables(p.ci_level)
