@@ -139,6 +139,22 @@ def evaluate_targets(results: dict) -> list[dict]:
         _s(d["median_s"]) if d else None,
         judged=bool(d) and d["reps"] == 64 and d["ticks"] == 10**7)
 
+    # 1b. dmmd_sharing's fractional-shape quantiles (issue 12)
+    q = M.get("quantile")
+    facts = _why_not(q)
+    if _ok(q):
+        c = q["cases"]
+        facts = (f"engine time per state change, one process, interleaved: dmmd_sharing "
+                 f"{c['dmmd_sharing']['ns_per_change']:.3g} ns (certified quintics) against dmmd "
+                 f"{c['dmmd']['ns_per_change']:.3g} ns; with the Halley path it replaced "
+                 f"{c['dmmd_sharing_halley']['ns_per_change']:.3g} ns "
+                 f"({q['halley_over_dmmd']:.3g}x dmmd; the quintics are {q['speedup']:.3g}x faster "
+                 f"over the batch)")
+    row("sharing_quantile", "dmmd_sharing cost per state change / dmmd's (same batch size)", "<= 2",
+        q["sharing_over_dmmd"] if _ok(q) else None, 2.0, "max", facts,
+        f"{q['sharing_over_dmmd']:.3g}x" if _ok(q) else None,
+        judged=_ok(q) and q["reps"] == 64 and q["ticks"] == 10**7)
+
     # 2. paper grid
     pg = M.get("paper")
     facts = (f"{pg.get('rows')} runs; peak RSS {_bytes(pg.get('peak_rss_bytes'))} (largest process), "
@@ -256,6 +272,7 @@ def render_markdown(results: dict, png_name: str | None) -> str:
         out.append("")
 
     out += _section_batch(M.get("batch"))
+    out += _section_quantile(M.get("quantile"))
     out += _section_paper(M.get("paper"))
     out += _section_scaling(M.get("scaling"), png_name)
     out += _section_compile(M.get("compile"))
@@ -287,6 +304,32 @@ def _section_batch(b) -> list[str]:
                      _g(m["ns_per_change"]), f"{m['rep_ticks_per_s']:.3g}"])
     out.append(_table(["algorithm", "wall (median)", "engine (median)", "range", "repeats",
                        "state changes", "ns / state change", "rep-ticks / s"], rows))
+    return out + [""]
+
+
+def _section_quantile(q) -> list[str]:
+    out = ["## Fractional shapes: quintics against Halley", ""]
+    if not _ok(q):
+        return out + [f"Not measured ({_why_not(q)}).", ""]
+    out.append(f"{q['reps']} repetitions x {_e(q['ticks'])} ticks, `termination = \"none\"`, easy, "
+               "in one process on one compiled kernel: `dmmd_sharing` with the certified quintics of "
+               "`engine/quantile.py` and with `tables(level, fine=False)`, which sends every fractional "
+               "shape to the Halley iteration (the path before the quintics), beside `dmmd`; timed "
+               "interleaved. Engine time (`result.meta['wall_s']`).")
+    out.append("")
+    rows = []
+    for label, m in q["cases"].items():
+        rows.append([f"`{m['algorithm']}`", "quintic" if m["quintic"] else "Halley", _s(m["median_s"]),
+                     f"{_s(min(m['times_s']))} to {_s(max(m['times_s']))}", len(m["times_s"]),
+                     f"{m['state_changes']:,}", _g(m["ns_per_change"])])
+    out.append(_table(["algorithm", "fractional a", "engine (median)", "range", "repeats",
+                       "state changes", "ns / state change"], rows))
+    out.append("")
+    same = ("identical runs tables" if q["same_runs"] else
+            f"{q['runs_differing']} of {q['reps']} runs differ (a rounding of t_obs or t_diss "
+            "flipped by the last bits of an interval)")
+    out.append(f"dmmd_sharing / dmmd per state change: {q['sharing_over_dmmd']:.3g}x with the quintics, "
+               f"{q['halley_over_dmmd']:.3g}x with Halley; the two paths gave {same}.")
     return out + [""]
 
 

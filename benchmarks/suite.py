@@ -29,7 +29,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 from gammaswarm.params import ALGORITHM_NAMES as ALGORITHMS  # noqa: E402  (every registered one)
-MEASUREMENTS = ("batch", "paper", "scaling", "compile", "baselines")
+MEASUREMENTS = ("batch", "quantile", "paper", "scaling", "compile", "baselines")
 
 # SPEC.md section 6 anchors (seconds per 10^7 ticks), shown beside our own baselines.
 SPEC_ANCHORS = {"numpy_s_per_1e7_ticks_64x50": 600.0, "python_s_per_1e7_tick_run": 60.0}
@@ -41,6 +41,7 @@ PAPER_SWEEP_ARGS: list[str] = ["--quiet"]
 SIZES: dict[str, dict[str, Any]] = {
     "full": {
         "batch": {"reps": 64, "ticks": 10**7, "repeats": 5, "budget_s": 90},
+        "quantile": {"reps": 64, "ticks": 10**7, "repeats": 5, "budget_s": 120},
         "paper": {"repeats": 3, "budget_s": 120, "timeout_s": 900},
         "scaling": {
             "repeats": 3, "budget_s": 40,
@@ -60,6 +61,7 @@ SIZES: dict[str, dict[str, Any]] = {
     },
     "quick": {
         "batch": {"reps": 2, "ticks": 10**4, "repeats": 2, "budget_s": 5},
+        "quantile": {"reps": 2, "ticks": 10**4, "repeats": 1, "budget_s": 5},
         "paper": {"repeats": 1, "budget_s": 5, "timeout_s": 120},
         "scaling": {
             "repeats": 1, "budget_s": 2,
@@ -218,6 +220,72 @@ def measure_batch(cfg: Config) -> dict:
         cfg.log(f"  batch: {alg}, {s['reps']} reps x {s['ticks']:.0e} ticks")
         p = make_params(algorithm=alg, env="easy", termination="none", max_ticks=s["ticks"])
         out["algorithms"][alg] = _measure_simulate(p, s["reps"], s["repeats"], s["budget_s"])
+    return out
+
+
+# the three runs of measure_quantile: (label, algorithm, fractional-shape quintics on)
+QUANTILE_CASES = (("dmmd", "dmmd", True), ("dmmd_sharing", "dmmd_sharing", True),
+                  ("dmmd_sharing_halley", "dmmd_sharing", False))
+
+
+def measure_quantile(cfg: Config) -> dict:
+    """Issue 12: dmmd_sharing's fractional shapes through the certified quintics of
+    ``engine/quantile.py`` against the Halley iteration they replace, beside dmmd, in
+    one process and on the same compiled kernel: ``tables(level, fine=False)`` flags
+    every quintic off, which sends every fractional shape to Halley (the code path
+    before the change). The three batches are timed interleaved (repeat after repeat),
+    so a change in the machine's load hits them alike; engine time per state change."""
+    import functools
+
+    import gammaswarm.engine as engine
+    from gammaswarm import simulate
+    from gammaswarm.engine.quantile import tables
+    from gammaswarm.params import make_params
+
+    s = cfg.sizes["quantile"]
+    params = {label: make_params(algorithm=alg, env="easy", termination="none", max_ticks=s["ticks"])
+              for label, alg, _ in QUANTILE_CASES}
+    fine = {label: f for label, _, f in QUANTILE_CASES}
+    original = engine.tables
+    times: dict[str, list] = {label: [] for label in params}
+    last: dict[str, Any] = {}
+    try:
+        def run(label, reps, seed):
+            engine.tables = functools.partial(tables, fine=fine[label])
+            return simulate(params[label], reps=reps, seed=seed)
+
+        for label in params:                      # warm-up (compilation, tables)
+            run(label, 2, 2)
+        t0 = time.perf_counter()
+        for i in range(s["repeats"]):
+            for label in params:
+                cfg.log(f"  quantile: {label} ({'quintic' if fine[label] else 'Halley'}), "
+                        f"repeat {i + 1}/{s['repeats']}")
+                res = run(label, s["reps"], 1)
+                times[label].append(res.meta["wall_s"])
+                last[label] = res
+            spent = time.perf_counter() - t0
+            if spent * (i + 2) / (i + 1) > s["budget_s"]:
+                break
+    finally:
+        engine.tables = original
+    out = {"reps": s["reps"], "ticks": s["ticks"], "cases": {}}
+    for label, res in last.items():
+        med = statistics.median(times[label])
+        n = state_changes(res)
+        out["cases"][label] = {"algorithm": params[label].algorithm, "quintic": fine[label],
+                               "times_s": times[label], "median_s": med, "state_changes": n,
+                               "ns_per_change": 1e9 * med / max(n, 1)}
+    c = out["cases"]
+    out["sharing_over_dmmd"] = c["dmmd_sharing"]["ns_per_change"] / c["dmmd"]["ns_per_change"]
+    out["halley_over_dmmd"] = c["dmmd_sharing_halley"]["ns_per_change"] / c["dmmd"]["ns_per_change"]
+    out["speedup"] = c["dmmd_sharing_halley"]["median_s"] / c["dmmd_sharing"]["median_s"]
+    # the two paths agree to 1e-10; the runs differ only where a rounding flips a ceil()
+    a, b = last["dmmd_sharing"].runs, last["dmmd_sharing_halley"].runs
+    out["same_runs"] = bool(a.equals(b))
+    out["runs_differing"] = int((a["end_tick"] != b["end_tick"]).sum()
+                                + ((a["end_tick"] == b["end_tick"])
+                                   & (a["events_observed"] != b["events_observed"])).sum())
     return out
 
 
@@ -587,9 +655,10 @@ def run_suite(cfg: Config, previous: dict | None = None) -> dict:
     results["started"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     ok, why = engine_status()
     results["engine"] = {"available": ok, "status": why}
-    funcs = {"batch": measure_batch, "paper": measure_paper, "scaling": measure_scaling,
+    funcs = {"batch": measure_batch, "quantile": measure_quantile, "paper": measure_paper,
+             "scaling": measure_scaling,
              "compile": measure_compile, "baselines": measure_baselines}
-    needs_engine = {"batch", "scaling"}
+    needs_engine = {"batch", "quantile", "scaling"}
     t_all = time.perf_counter()
     for name in MEASUREMENTS:
         if name not in cfg.only:

@@ -118,7 +118,8 @@ def test_quick_suite_runs_and_renders(tmp_path):
                           env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = out.read_text()
-    for heading in ("## Machine", "## Targets", "## Batch of each algorithm", "## Paper grid", "## Scaling",
+    for heading in ("## Machine", "## Targets", "## Batch of each algorithm",
+                    "## Fractional shapes: quintics against Halley", "## Paper grid", "## Scaling",
                     "## Compilation and cache", "## Per-tick baselines", "## Method"):
         assert heading in text, heading
     assert "| `dmmd` |" in text and "| numpy |" in text and "| python |" in text
@@ -126,7 +127,7 @@ def test_quick_suite_runs_and_renders(tmp_path):
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["mode"] == "quick"
     m = data["measurements"]
-    for name in ("batch", "scaling", "compile", "baselines"):
+    for name in ("batch", "quantile", "scaling", "compile", "baselines"):
         assert m[name]["status"] == "ok", (name, m[name])
     assert m["paper"]["status"] in ("ok", "skipped"), m["paper"]
     assert set(m["scaling"]) >= {"reps", "robots", "ticks", "areas"}
