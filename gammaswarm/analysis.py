@@ -36,7 +36,7 @@ __all__ = [
     "parameter_columns", "varying_columns", "design_keys", "design_points", "summarize",
     "correct_fraction", "accuracy_over_time", "typical_run", "weibull_fit",
     "interarrival_fits", "WeibullFit", "rate_label", "rates_of", "setting_label", "algorithm_order",
-    "TABLES",
+    "TABLES", "sensitivity",
 ]
 
 TABLES = ("runs", "timeseries", "samples", "robots")
@@ -519,3 +519,17 @@ def setting_label(env: str, rates: Sequence[float] | str) -> str:
     text = ", ".join(rate_label(r) for r in rates)
     return f"{env} (rates {text} per tick)" if env != "custom" else f"rates {text} per tick"
 
+
+# --- sensitivity studies -----------------------------------------------------------------
+
+def sensitivity(path: str | Path, *, outputs: Sequence[str] | None = None, bootstrap: int | None = None,
+                conf_level: float | None = None):
+    """The analysis of a study written by ``gammaswarm sensitivity FILE --out path``: a
+    :class:`gammaswarm.sensitivity.SensitivityResult` with ``indices`` (Sobol' S1/ST with
+    bootstrap intervals, or Morris mu*/sigma, per setting, output and parameter),
+    ``noise`` (the share of the variance of the point means that is noise between
+    repetitions), ``point_means`` and ``figures()``. ``outputs``, ``bootstrap`` and
+    ``conf_level`` override the study file's (docs/sensitivity.md)."""
+    from .sensitivity.analyze import analyze
+
+    return analyze(path, outputs=outputs, bootstrap=bootstrap, conf_level=conf_level)

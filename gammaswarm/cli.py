@@ -122,7 +122,9 @@ def main() -> None:
 def _register_subcommands() -> None:
     """Subcommands defined beside their feature modules register themselves here."""
     from .report import cli as report_cli
+    from .sensitivity import cli as sensitivity_cli
     from .sweep import cli as sweep_cli
 
     sweep_cli.register(app)
     report_cli.register(app)
+    sensitivity_cli.register(app)

@@ -73,16 +73,22 @@ class SampleDesign:
         return out
 
     def _scale(self, name: str, u: float, lo: float, hi: float) -> Any:
-        if name in self.integer:
-            if name in self.log:
-                # equal mass per integer in log space: cut [log lo, log (hi+1)) evenly
-                v = math.floor(math.exp(math.log(lo) + u * (math.log(hi + 1) - math.log(lo))))
-            else:
-                v = math.floor(lo + u * (hi - lo + 1))
-            return int(min(max(v, lo), hi))
-        if name in self.log:
-            return math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
-        return lo + u * (hi - lo)
+        return scale_unit(u, lo, hi, integer=name in self.integer, log=name in self.log)
+
+
+def scale_unit(u: float, lo: float, hi: float, *, integer: bool = False, log: bool = False) -> Any:
+    """Map ``u`` in [0, 1] to the range [lo, hi] (docs/sweeps.md, "Sampled designs"):
+    linearly or in log space; integers take ``hi - lo + 1`` equal shares of the unit
+    interval (in log space: of [log lo, log (hi+1))). ``u = 1`` (Morris levels) gives hi."""
+    if integer:
+        if log:
+            v = math.floor(math.exp(math.log(lo) + u * (math.log(hi + 1) - math.log(lo))))
+        else:
+            v = math.floor(lo + u * (hi - lo + 1))
+        return int(min(max(v, lo), hi))
+    if log:
+        return min(max(math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo))), lo), hi)
+    return lo + u * (hi - lo)
 
 
 def cross(*parts: list[Override]) -> list[tuple[Override, ...]]:
