@@ -14,6 +14,7 @@ from .spec import SensitivitySpec, setting_label
 __all__ = ["sobol_figure", "morris_figure"]
 
 S1_COLOR, ST_COLOR, NOISE_COLOR = "#1f77b4", "#ff7f0e", "#9a9a9a"
+XMIN, XMAX = -0.3, 1.3
 
 
 def _figure(w: float, h: float) -> Figure:
@@ -52,9 +53,10 @@ def sobol_figure(indices: pd.DataFrame, noise: pd.DataFrame, spec: SensitivitySp
     y = np.arange(d + 1)[::-1].astype(float)          # last row: the noise bar
     for ax, output in zip(axes, outputs):
         t = indices[indices["output"] == output].set_index("parameter").loc[names]
-        for shift, col, color in ((0.18, "S1", S1_COLOR), (-0.18, "ST", ST_COLOR)):
+        for shift, col, color, label in ((0.18, "S1", S1_COLOR, "S1 (first order)"),
+                                         (-0.18, "ST", ST_COLOR, "ST (total)")):
             v = t[col].to_numpy()
-            ax.barh(y[:d] + shift, v, height=0.34, color=color, label=col)
+            ax.barh(y[:d] + shift, v, height=0.34, color=color, label=label)
             # the percentile interval as it is (it need not contain a skewed estimate)
             lo, hi = t[f"{col}_lo"].to_numpy(), t[f"{col}_hi"].to_numpy()
             ax.hlines(y[:d] + shift, lo, hi, color="black", linewidth=0.8)
@@ -64,8 +66,17 @@ def sobol_figure(indices: pd.DataFrame, noise: pd.DataFrame, spec: SensitivitySp
         if math.isfinite(share):
             ax.barh(y[d], min(max(share, 0.0), 1.0), height=0.34, color=NOISE_COLOR, label="noise")
         ax.axvline(0, color="black", linewidth=0.6)
-        ax.set_xlim(min(-0.05, float(np.nanmin(t["S1_lo"])) - 0.02),
-                    max(1.0, float(np.nanmax(t["ST_hi"])) + 0.02))
+        # indices live in [0, 1]; estimates far outside (a tiny or heavy-tailed variance)
+        # are clipped and written at the edge
+        left = max(XMIN, min(-0.05, float(np.nanmin(t["S1_lo"])) - 0.02))
+        right = min(XMAX, max(1.0, float(np.nanmax(t["ST_hi"])) + 0.02))
+        ax.set_xlim(left, right)
+        for shift, col in ((0.18, "S1"), (-0.18, "ST")):
+            for yi, v in zip(y[:d] + shift, t[col].to_numpy()):
+                if v > right or v < left:
+                    ax.text(right if v > right else left, yi, f"{v:.2g}", fontsize=7, va="center",
+                            ha="right" if v > right else "left", color="white",
+                            bbox={"facecolor": "black", "pad": 1, "linewidth": 0})
         ax.set_title(f"{output}\n({_noise_text(nz)})", fontsize=10)
         ax.set_xlabel("Sobol' index")
         ax.grid(axis="x", alpha=0.3)
