@@ -362,3 +362,19 @@ def test_shipped_sensitivity_files_parse():
     for path in sorted((ROOT / "sweeps").glob("sensitivity*.toml")):
         spec = parse_sensitivity(path.read_text(), source=str(path))
         assert spec.n_runs > 0
+
+
+def test_dask_scheduler_gives_the_same_study(tmp_path):
+    """--scheduler local (a LocalCluster; the parent writes the tasks' files) gives the
+    runs and indices of local processes."""
+    path = tmp_path / "s.toml"
+    path.write_text(SMALL.format(method="morris", n=3))
+    a, b = tmp_path / "local", tmp_path / "dask"
+    assert run_cli(path, a, "--workers", "1").exit_code == 0
+    r = run_cli(path, b, "--scheduler", "local", "--workers", "1")
+    assert r.exit_code == 0, r.output
+    key = ["run_id"]
+    pd.testing.assert_frame_equal(pd.read_parquet(a / "runs").sort_values(key).reset_index(drop=True),
+                                  pd.read_parquet(b / "runs").sort_values(key).reset_index(drop=True))
+    pd.testing.assert_frame_equal(pd.read_parquet(a / "sensitivity" / "indices.parquet"),
+                                  pd.read_parquet(b / "sensitivity" / "indices.parquet"))

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from .spec import SensitivitySpec, setting_label
 
@@ -21,6 +22,14 @@ def _figure(w: float, h: float) -> Figure:
     fig = Figure(figsize=(w, h), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+def _compact(x: float, _pos=None) -> str:
+    """Tick labels as 5k, 2.5M."""
+    for div, suffix in ((1e6, "M"), (1e3, "k")):
+        if abs(x) >= div:
+            return f"{x / div:.3g}{suffix}"
+    return f"{x:.3g}"
 
 
 def _range_label(spec: SensitivitySpec, name: str) -> str:
@@ -112,6 +121,8 @@ def morris_figure(indices: pd.DataFrame, noise: pd.DataFrame, spec: SensitivityS
             ax.annotate(name, (xi, si), textcoords="offset points", xytext=(4, 3), fontsize=8)
         ax.set_xlim(0, top)
         ax.set_ylim(0, top)
+        ax.xaxis.set_major_formatter(FuncFormatter(_compact))
+        ax.yaxis.set_major_formatter(FuncFormatter(_compact))
         ax.set_xlabel(f"mu* ({output} per whole range)")
         ax.set_ylabel("sigma")
         ax.set_title(f"{output} ({_noise_text(_noise_of(noise, output))})", fontsize=10)

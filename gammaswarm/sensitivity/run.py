@@ -32,8 +32,9 @@ def run_sensitivity(spec: SensitivitySpec, out: str | os.PathLike, *, workers: i
     out = Path(out)
     run_sweep(spec.sweep.with_block(block), out, workers=workers, scheduler=scheduler, client=client,
               overwrite=overwrite, reporter=reporter)
-    header = f"# gammaswarm sensitivity study, as run (from {spec.source})\n"
-    text = spec.text if spec.text.startswith(header) else header + spec.text
+    marker = "# gammaswarm sensitivity study, as run"
+    body = "".join(line for line in spec.text.splitlines(keepends=True) if not line.startswith(marker))
+    text = f"{marker} (from {spec.source})\n" + body
     atomic_write(out / SPEC_FILE, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     cols = ["point", "rep", "reason"] + [o for o in spec.outputs if o not in DERIVED_OUTPUTS]
     runs = load_table(out, "runs", columns=cols)
