@@ -120,7 +120,7 @@ def test_empty_ranges_grid_conflicts_and_bad_base():
         (GOOD + BASE + "\n[ranges]\n", "ranges must be a non-empty table"),
         (GOOD + BASE + '\n[grid]\nobs_factor = [1.0, 2.0]\n[ranges]\nobs_factor = [1.0, 3.0]\n',
          "obs_factor is in both [grid] and [ranges]"),
-        (GOOD + BASE + '\n[grid]\nenv = []\n' + THREE, "grid.env must be a non-empty list"),
+        (GOOD + BASE + '\n[grid]\nenv = []\n' + THREE, "grid.env is empty"),
         (GOOD + BASE.replace("n_robots = 5", "n_robots = -1") + THREE, "base: n_robots must be >= 1"),
         (GOOD + BASE + '\n[grid]\nalgorithm = ["dmmd", "magic"]\n' + THREE, "algorithm must be one of"),
     ]:

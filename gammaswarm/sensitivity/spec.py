@@ -22,7 +22,8 @@ import pandas as pd
 
 from ..params import PARAMETERS, ConfigError, make_params, unknown_key_error
 from ..sweep.design import grid_points, is_power_of_two, scale_unit
-from ..sweep.spec import ENGINES, DEFAULT_BLOCK, SweepSpec, format_value, parse_spec
+from ..sweep.spec import (DEFAULT_BLOCK, ENGINES, SweepSpec, _grid, _int, _param_table, format_value,
+                          parse_spec)
 
 __all__ = ["SensitivitySpec", "load_sensitivity", "parse_sensitivity", "METHODS", "DERIVED_OUTPUTS",
            "output_columns", "setting_label"]
@@ -222,27 +223,6 @@ def _draw(method: str, n: int, d: int, second_order: bool, levels: int, seed: in
     return morris.sample(problem, n, num_levels=levels, seed=seed)
 
 
-def _param_table(table: Any, where: str) -> dict:
-    if not isinstance(table, dict):
-        raise ConfigError(f"{where} must be a table of parameters, got {table!r}")
-    for key, value in table.items():
-        if key not in PARAMETERS:
-            raise ConfigError(f"{where}: {unknown_key_error(key)}")
-        if isinstance(value, dict):
-            raise ConfigError(f"{where}.{key} must be a value, not a table")
-    return dict(table)
-
-
-def _grid(grid: Any) -> dict:
-    grid = _param_table(grid, "grid")
-    if not grid:
-        raise ConfigError("grid is empty: give at least one parameter and its list of values")
-    for key, values in grid.items():
-        if not isinstance(values, list) or not values:
-            raise ConfigError(f"grid.{key} must be a non-empty list of values, got {values!r}")
-    return grid
-
-
 def _ranges(table: Any, base: dict, grid: dict | None) -> tuple[dict, set]:
     if not isinstance(table, dict) or not table:
         raise ConfigError("ranges must be a non-empty table: parameter = [lo, hi]")
@@ -339,11 +319,3 @@ def _outputs(outputs: Any, settings: tuple, fixed: dict) -> tuple:
     return tuple(outputs)
 
 
-def _int(value: Any, name: str, lo: int) -> int:
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} must be an integer, got {value!r}")
-    if value < lo:
-        raise ConfigError(f"{name} must be >= {lo}, got {value}")
-    return value

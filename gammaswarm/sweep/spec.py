@@ -330,9 +330,11 @@ def _grid(grid: Any) -> dict:
             raise ConfigError(f"grid.{key} must be a list of values, got {values!r}")
         if not values:
             raise ConfigError(f"grid.{key} is empty: give at least one value")
-        if key == "rates" and not all(isinstance(v, list) for v in values):
-            raise ConfigError("grid.rates must be a list of rate lists, e.g. "
-                              "[[5e-5, 1e-4], [5e-5, 6.67e-5]]")
+        meta = PARAMETERS[key].metadata
+        if meta["shape"] != "scalar" and not all(isinstance(v, list) for v in values):
+            example = "[[5e-5, 1e-4], [5e-5, 6.67e-5]]" if meta["shape"] == "per_area" else \
+                "[[], [[3000000, 1e-4, 5e-5]]]"
+            raise ConfigError(f"grid.{key} must be a list of {meta['column'] or key} lists, e.g. {example}")
         seen: dict = {}
         for v in values:
             norm = _normalized(key, v)
