@@ -18,6 +18,7 @@ cd "$(dirname "$0")/.."
 GS=${GAMMASWARM:-gammaswarm}
 PY=${PYTHON:-python}
 DPI=${DPI:-90}
+mkdir -p results
 
 SWEEPS="paper paper_literal study_readings study_timescale study_levers exposure exposure_timescale interarrival
         paper_text paper_fitted study_adoption study_baseline study_drops"
