@@ -11,7 +11,7 @@ import typer
 
 from .clitools import OneLineErrors, fail, install_signal_handlers, integer, out_path, user_errors
 from .params import ConfigError, parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
-from .result import OutputError
+from .result import TABLES, OutputError
 
 __all__ = ["app", "main", "fail", "user_errors"]
 
@@ -36,7 +36,10 @@ def _top(version: bool = typer.Option(False, "--version", callback=_print_versio
 def _params_epilog() -> str:
     # rich joins single newlines, so every entry is its own paragraph
     head = "Parameters for --set key=value (value is TOML: 0.5, true, [1e-4,2e-4], or a word):"
-    rows = [f"  {name} ({kind}, default {default}): {meaning}" for name, kind, default, meaning in parameter_help()]
+    from rich.markup import escape  # "[tick, rate_0, ..]" is not a markup tag
+
+    rows = [escape(f"  {name} ({kind}, default {default}): {meaning}")
+            for name, kind, default, meaning in parameter_help()]
     return "\n\n".join([head, *rows])
 
 
@@ -66,6 +69,7 @@ def run(
                                       help="write runs/ and timeseries/ Parquet datasets here"),
     samples: bool = typer.Option(False, "--samples", help="also record every interarrival sample"),
     robots: bool = typer.Option(False, "--robots", help="also record each robot's final state"),
+    events: bool = typer.Option(False, "--events", help="also record every hazard event of the world"),
     quiet: bool = typer.Option(False, "--quiet", help="print only the summary line"),
 ) -> None:
     """Run repetitions of one configuration and print a summary.
@@ -75,7 +79,7 @@ def run(
     then the defaults."""
     from .memory import check_run
     from .params import make_params
-    from .result import TABLES, check_writable
+    from .result import check_writable
 
     params = make_params(run_overrides(algorithm=algorithm, env=env, preset=preset,
                                        termination=termination, max_ticks=max_ticks, sets=set_))
@@ -85,8 +89,9 @@ def run(
         existing = [t for t in TABLES if (out_dir / t).exists()]
         if existing:
             raise OutputError(f"{out_dir} already holds {', '.join(existing)}/; choose another --out")
-    check_run(params, reps, block=RUN_BLOCK, samples=samples, robots=robots)
-    res = _simulate_with_progress(params, reps, seed, samples, robots, quiet)
+    record = dict(samples=samples, robots=robots, events=events)
+    check_run(params, reps, block=RUN_BLOCK, **record)
+    res = _simulate_with_progress(params, reps, seed, record, quiet)
     if out_dir is not None:
         res.to_parquet(out_dir)
     from .summary import print_run_summary
@@ -107,14 +112,14 @@ def run_overrides(*, algorithm=None, env=None, preset=None, termination=None, ma
 RUN_BLOCK = 64
 
 
-def _simulate_with_progress(params, reps: int, seed: int, samples: bool, robots: bool, quiet: bool):
+def _simulate_with_progress(params, reps: int, seed: int, record: dict, quiet: bool):
     """Run in blocks of repetitions with a progress bar; a repetition's stream does not
     depend on its block, so the tables equal a single call's."""
     from .api import simulate
     from .result import Result
 
     if reps <= RUN_BLOCK:
-        return simulate(params, reps=reps, seed=seed, samples=samples, robots=robots)
+        return simulate(params, reps=reps, seed=seed, **record)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
     parts = []
@@ -123,7 +128,7 @@ def _simulate_with_progress(params, reps: int, seed: int, samples: bool, robots:
         task = bar.add_task("runs", total=reps)
         for first in range(0, reps, RUN_BLOCK):
             n = min(RUN_BLOCK, reps - first)
-            parts.append(simulate(params, reps=n, seed=seed, first_rep=first, samples=samples, robots=robots))
+            parts.append(simulate(params, reps=n, seed=seed, first_rep=first, **record))
             bar.advance(task, n)
     return Result.concat(parts)
 

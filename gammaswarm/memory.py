@@ -57,19 +57,23 @@ def _buffer_bytes(buffers) -> int:
     return sum(math.prod(a.shape[1:]) * a.itemsize for a in buffers)
 
 
-def _engine_bytes(p: Params, samples: bool) -> int:
-    from .engine.layout import allocate_output, allocate_state, sample_capacity_guess
+def _engine_bytes(p: Params, samples: bool, events: bool) -> int:
+    from .engine.layout import (allocate_output, allocate_state, event_capacity_guess,
+                                sample_capacity_guess)
 
+    u64 = np.uint64
     try:
-        st = allocate_state(p, 0, np.zeros((0, 4), dtype=np.uint64))
-        out = allocate_output(p, 0, sample_capacity_guess(p) if samples else 0)
+        st = allocate_state(p, 0, np.zeros((0, 4), u64), np.zeros((0, p.n_areas, 4), u64),
+                            np.zeros((0, 4), u64))
+        out = allocate_output(p, 0, sample_capacity_guess(p) if samples else 0,
+                              event_capacity_guess(p) if events else 0)
     except (ValueError, OverflowError, MemoryError):  # a dimension beyond what numpy can index
         return 2**63
     return _buffer_bytes(st) + _buffer_bytes(out)
 
 
-def _table_bytes(p: Params, samples: bool, robots: bool) -> int:
-    from .engine.layout import sample_capacity_guess, timeseries_rows
+def _table_bytes(p: Params, samples: bool, robots: bool, events: bool) -> int:
+    from .engine.layout import event_capacity_guess, sample_capacity_guess, timeseries_rows
 
     K = p.n_areas
     rows = RUNS_ROW_BYTES
@@ -78,6 +82,8 @@ def _table_bytes(p: Params, samples: bool, robots: bool) -> int:
         rows += sample_capacity_guess(p) * 8 * INT       # run_id point rep robot area tick x from_arrival
     if robots:
         rows += p.n_robots * (5 + 4 * K) * INT           # run_id point rep robot opinion a_k b_k events_k visits_k
+    if events:
+        rows += event_capacity_guess(p) * 7 * INT        # run_id point rep seed tick area watchers
     return rows
 
 
@@ -85,9 +91,9 @@ _CACHE: dict = {}
 _INTEGERS = None
 
 
-def _signature(p: Params, samples: bool, robots: bool) -> tuple:
+def _signature(p: Params, samples: bool, robots: bool, events: bool = False) -> tuple:
     """Buffer shapes and table rows follow from the integer parameters, the number of
-    areas and (for samples) the sample capacity: many design points share one."""
+    areas and the sample and event capacities: many design points share one."""
     global _INTEGERS
     if _INTEGERS is None:
         from operator import attrgetter
@@ -95,22 +101,22 @@ def _signature(p: Params, samples: bool, robots: bool) -> tuple:
         from .params import PARAMETERS
         _INTEGERS = attrgetter(*(n for n, f in PARAMETERS.items() if isinstance(f.default, int)))
     ints = _INTEGERS(p)
-    capacity = None
-    if samples:
-        from .engine.layout import sample_capacity_guess
-        capacity = sample_capacity_guess(p)
-    return ints, p.n_areas, samples, robots, capacity
+    capacities = None
+    if samples or events:
+        from .engine.layout import event_capacity_guess, sample_capacity_guess
+        capacities = (sample_capacity_guess(p) if samples else 0, event_capacity_guess(p) if events else 0)
+    return ints, p.n_areas, samples, robots, events, capacities
 
 
-def rep_memory(p: Params, *, samples: bool = False, robots: bool = False,
+def rep_memory(p: Params, *, samples: bool = False, robots: bool = False, events: bool = False,
                signature: tuple | None = None) -> RepMemory:
     """What one repetition of ``p`` needs (the reference twin keeps less state than the
     compiled engine; the engine's figure bounds both). ``signature``: ``_signature(p,
-    samples, robots)`` when the caller has it already."""
-    key = signature or _signature(p, samples, robots)
+    samples, robots, events)`` when the caller has it already."""
+    key = signature or _signature(p, samples, robots, events)
     hit = _CACHE.get(key)
     if hit is None:
-        hit = RepMemory(_engine_bytes(p, samples), _table_bytes(p, samples, robots))
+        hit = RepMemory(_engine_bytes(p, samples, events), _table_bytes(p, samples, robots, events))
         if len(_CACHE) > 4096:
             _CACHE.clear()
         _CACHE[key] = hit
@@ -195,24 +201,25 @@ def format_bytes(n: float) -> str:
 
 # --- checks ----------------------------------------------------------------------------------
 
-def _culprit(p: Params, samples: bool, robots: bool) -> str:
+def _culprit(p: Params, samples: bool, robots: bool, events: bool) -> str:
     """The size parameter that makes most of the estimate ('' when none stands out)."""
     from .params import PARAMETERS
 
-    full = rep_memory(p, samples=samples, robots=robots).peak
+    full = rep_memory(p, samples=samples, robots=robots, events=events).peak
     best, saved = "", 0
     for name in SIZE_PARAMETERS:
         default = PARAMETERS[name].default
         if getattr(p, name) == default:
             continue
         try:
-            smaller = rep_memory(p.replace(**{name: default}), samples=samples, robots=robots).peak
+            smaller = rep_memory(p.replace(**{name: default}), samples=samples, robots=robots,
+                                 events=events).peak
         except ConfigError:
             continue
         if full - smaller > saved:
             best, saved = f"{name}={getattr(p, name)}", full - smaller
-    if samples and not best:
-        return "recording samples"
+    if (samples or events) and not best:
+        return "recording " + " and ".join(t for t, on in (("samples", samples), ("events", events)) if on)
     return best if saved > full / 2 else ""
 
 
@@ -223,14 +230,15 @@ def _too_big(what: str, need: int, limit: int, source: str, culprit: str) -> Con
 
 
 def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = False,
-               limit: tuple[int, str] | None = None, what: str = "one repetition") -> int:
+               events: bool = False, limit: tuple[int, str] | None = None,
+               what: str = "one repetition") -> int:
     """How many of ``reps`` repetitions to run in one call so that it fits the memory
     limit (``reps`` when all fit); raise ConfigError when not even one does, or when the
     tables of all ``reps`` (kept together in the result) do not."""
     lim, source = limit or memory_limit()
-    m = rep_memory(p, samples=samples, robots=robots)
+    m = rep_memory(p, samples=samples, robots=robots, events=events)
     if m.peak > lim:
-        raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots))
+        raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots, events))
     if reps * m.peak <= lim:
         return reps
     kept = 2 * reps * m.tables  # the blocks' tables and their concatenation
@@ -242,7 +250,7 @@ def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = Fa
 
 
 def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, robots: bool = False,
-                 what: str = "one repetition") -> int:
+                 events: bool = False, what: str = "one repetition") -> int:
     """Each of ``workers`` local processes' share of the memory limit; raise ConfigError
     when a task of ``reps`` repetitions of ``p`` (the hungriest point of a sweep) cannot
     run in it, even in smaller blocks."""
@@ -250,15 +258,17 @@ def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, r
     share = lim // max(workers, 1)
     shared = f"{source}, shared by {workers} workers" if workers > 1 else source
     try:
-        batch_reps(p, reps, samples=samples, robots=robots, limit=(share, shared), what=what)
+        batch_reps(p, reps, samples=samples, robots=robots, events=events, limit=(share, shared),
+                   what=what)
     except ConfigError as e:
         hint = ""
-        if workers > 1 and rep_memory(p, samples=samples, robots=robots).peak <= lim:
+        if workers > 1 and rep_memory(p, samples=samples, robots=robots, events=events).peak <= lim:
             hint = "; use fewer --workers"
         raise ConfigError(f"{e}{hint}") from None
     return share
 
 
-def check_run(p: Params, reps: int, *, block: int, samples: bool = False, robots: bool = False) -> None:
+def check_run(p: Params, reps: int, *, block: int, samples: bool = False, robots: bool = False,
+              events: bool = False) -> None:
     """Refuse a ``gammaswarm run`` that cannot fit in memory, before anything runs."""
-    batch_reps(p, reps, samples=samples, robots=robots)
+    batch_reps(p, reps, samples=samples, robots=robots, events=events)

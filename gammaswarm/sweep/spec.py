@@ -266,7 +266,8 @@ def _validate_points(spec: SweepSpec) -> dict:
     from ..memory import _signature, rep_memory
 
     design = spec.points
-    samples, robots = "samples" in spec.record, "robots" in spec.record
+    samples, robots, events = ("samples" in spec.record, "robots" in spec.record,
+                               "events" in spec.record)
     head = json.dumps({"engine": spec.engine, "format": FORMAT}, sort_keys=True, separators=(",", ":"))
     tail = json.dumps({"record": sorted(spec.record), "reps": spec.reps, "seed": spec.seed},
                       sort_keys=True, separators=(",", ":"))
@@ -280,10 +281,10 @@ def _validate_points(spec: SweepSpec) -> dict:
         overrides = design.overrides(index)
         try:
             params = make_params(design.fixed | overrides)
-            signature = _signature(params, samples, robots)
+            signature = _signature(params, samples, robots, events)
             if signature not in seen:
                 if spec.engine == "fast":
-                    kernel_params(params, rec_samples=samples)  # the 63-bit timer keys
+                    kernel_params(params, rec_samples=samples, rec_events=events)  # 63-bit timer keys
                 seen.add(signature)
         except ConfigError as e:
             raise ConfigError(f"design point {index} ({design_label(overrides)}): {e}") from None
@@ -292,7 +293,7 @@ def _validate_points(spec: SweepSpec) -> dict:
         digest.update(((b"," if index else b"")
                        + json.dumps(values, sort_keys=True, separators=(",", ":")).encode()))
         max_areas = max(max_areas, params.n_areas)
-        m = rep_memory(params, samples=samples, robots=robots, signature=signature)
+        m = rep_memory(params, samples=samples, robots=robots, events=events, signature=signature)
         if m.peak > peak:
             peak, peak_point = m.peak, index
         tables = max(tables, m.tables)
