@@ -95,7 +95,7 @@ def test_version():
 
 
 def test_usage_errors_are_one_line_from_the_installed_command():
-    for args in (["run", "--bogus"], ["run", "--reps", "x"], ["sweep"], ["nothing"]):
+    for args in (["run", "--reps", "x"], ["sweep"]):  # (more cases in test_fuzz.py)
         r = subprocess.run([sys.executable, "-m", "gammaswarm", *args], capture_output=True, text=True,
                            env=os.environ | {"COLUMNS": "40"})
         assert r.returncode == 2 and r.stdout == "", (args, r.stdout, r.stderr)

@@ -317,14 +317,14 @@ def test_a_damaged_table_writes_nothing_and_keeps_the_previous_report(sweep_dir,
     data = tmp_path / "data"
     shutil.copytree(sweep_dir, data)
     figdir = tmp_path / "figs"
-    assert cli("report", data, "--out", figdir, "--quiet").exit_code == 0
+    assert cli("report", data, "--out", figdir, "--quiet", "--dpi", "20").exit_code == 0
     before = {p.name: p.read_bytes() for p in figdir.iterdir()}
     victim = sorted((data / "timeseries").iterdir())[-1]  # read after the first figures
     victim.write_bytes(victim.read_bytes()[:-300] + b"PAR1")
-    one_line_error(cli("report", data, "--out", figdir), "cannot read")
+    one_line_error(cli("report", data, "--out", figdir, "--dpi", "20"), "cannot read")
     assert {p.name: p.read_bytes() for p in figdir.iterdir()} == before
     fresh = tmp_path / "new" / "figs"
-    one_line_error(cli("report", data, "--out", fresh), "cannot read")
+    one_line_error(cli("report", data, "--out", fresh, "--dpi", "20"), "cannot read")
     assert not (tmp_path / "new").exists()
 
 
@@ -337,7 +337,7 @@ def test_a_partial_sweep_is_reported_with_a_warning_on_the_console(sweep_dir, tm
     first = sorted((data / "runs").iterdir())[0]
     first.unlink()
     for quiet in ([], ["--quiet"]):
-        result = cli("report", data, "--out", tmp_path / "figs", *quiet)
+        result = cli("report", data, "--out", tmp_path / "figs", "--dpi", "20", *quiet)
         assert result.exit_code == 0, result.output
         assert "warning: the sweep is not complete: 28 of 32 runs are on disk" in result.stderr
 
