@@ -4,12 +4,14 @@ signal ends a command at once with exit code 128 + its number (gammaswarm/clitoo
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .clitools import OneLineErrors, fail, install_signal_handlers, integer, out_path, user_errors
+from .clitools import (OneLineErrors, fail, install_signal_handlers, integer, interrupt_exit_code,
+                       interrupt_verb, out_path, user_errors)
 from .params import ConfigError, parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
 from .result import TABLES, OutputError
 
@@ -136,8 +138,12 @@ def _simulate_with_progress(params, reps: int, seed: int, record: dict, quiet: b
 def main() -> None:
     """Entry point of the ``gammaswarm`` command."""
     install_signal_handlers()
-    _register_subcommands()
-    app()
+    try:
+        _register_subcommands()
+        app()
+    except KeyboardInterrupt as e:  # a stop signal outside a command (while importing)
+        typer.echo(interrupt_verb(e), err=True)
+        sys.exit(interrupt_exit_code(e))
 
 
 def _register_subcommands() -> None:

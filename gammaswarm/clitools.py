@@ -24,7 +24,8 @@ from typer.core import TyperGroup
 from .params import ConfigError
 from .result import OutputError
 
-__all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "install_signal_handlers", "exit_interrupted",
+__all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "interrupt_verb", "install_signal_handlers",
+           "exit_interrupted",
            "OneLineErrors", "integer", "whole_number", "make_console", "one_line", "out_path"]
 
 USAGE_ERROR = 2
@@ -84,11 +85,13 @@ def install_signal_handlers() -> None:
     global _HARD_EXIT
     _HARD_EXIT = True
     for name in STOP_SIGNALS:
-        if hasattr(signal, name):
-            try:
-                signal.signal(getattr(signal, name), _raise_interrupted)
-            except (ValueError, OSError):  # not the main thread, or not allowed here
-                pass
+        sig = getattr(signal, name, None)
+        if sig is None or signal.getsignal(sig) == signal.SIG_IGN:
+            continue  # ignored by whoever started us (nohup, a background job): keep it so
+        try:
+            signal.signal(sig, _raise_interrupted)
+        except (ValueError, OSError):  # not the main thread, or not allowed here
+            pass
 
 
 def exit_interrupted(e: KeyboardInterrupt, message: str | None = None) -> None:

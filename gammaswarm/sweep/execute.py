@@ -39,6 +39,7 @@ __all__ = ["TaskInput", "TaskOutput", "run_task", "run_sweep", "Reporter", "Swee
            "default_workers"]
 
 DASK_RETRIES = 3
+STOP_SIGNALS = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
 
 
 class SweepAborted(RuntimeError):
@@ -102,8 +103,10 @@ def _worker_task(inp: TaskInput) -> TaskOutput:
 def _init_process_worker(parent_pid: int, memory_limit: int | None = None) -> None:
     # Ctrl-C and a batch scheduler's SIGTERM reach the whole process group; the sweep
     # process alone handles them (and stops us).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):  # started with them blocked (_stop_signals_blocked)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
     limit_threads()
     if memory_limit is not None:  # this worker's share of the machine (gammaswarm/memory.py)
         os.environ["GAMMASWARM_MEMORY_LIMIT"] = str(memory_limit)
@@ -186,7 +189,8 @@ class ProcessBackend:
 
         def fill():
             for item in items:
-                pending.add(self.executor.submit(_worker_task, item))
+                with _stop_signals_blocked():  # a worker it starts inherits them blocked
+                    pending.add(self.executor.submit(_worker_task, item))
                 if len(pending) >= window:
                     break
 
@@ -235,11 +239,12 @@ class DaskBackend:
             self.client = client
         elif address == "local":
             env = dict(ONE_THREAD) | ({"GAMMASWARM_MEMORY_LIMIT": str(memory_limit)} if memory_limit else {})
-            # The worker processes inherit ignored stop signals: Ctrl-C reaches the whole
-            # process group, and only this process should answer it (by closing the cluster)
-            # instead of every worker printing its tracebacks.
+            # The worker processes (and Dask's event-loop thread, which starts them) begin
+            # with stop signals blocked and never take them: Ctrl-C reaches the whole
+            # process group, and only this process should answer it (by closing the
+            # cluster) instead of every worker printing its tracebacks.
             before = set(multiprocessing.active_children())
-            with _stop_signals_ignored():
+            with _stop_signals_blocked():
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                             dashboard_address=None, silence_logs=logging.CRITICAL,
                                             env=env)
@@ -304,21 +309,21 @@ class DaskBackend:
                 pass
 
 
-class _stop_signals_ignored:
-    """Ignore SIGINT and SIGTERM while processes are started (they inherit it)."""
+class _stop_signals_blocked:
+    """Block SIGINT, SIGTERM and SIGHUP in this thread while processes (and threads) are
+    started: they inherit the blocked mask, so a Ctrl-C to the process group cannot
+    reach a worker before it has set itself to ignore it. Here the signals are only
+    deferred: one that arrives meanwhile is delivered when the block ends."""
 
     def __enter__(self):
-        self.saved = {}
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self.saved[sig] = signal.signal(sig, signal.SIG_IGN)
-            except ValueError:  # not the main thread: nothing to change
-                pass
+        self.saved = None
+        if hasattr(signal, "pthread_sigmask"):
+            self.saved = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
         return self
 
     def __exit__(self, *exc):
-        for sig, handler in self.saved.items():
-            signal.signal(sig, handler)
+        if self.saved is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, self.saved)
 
 
 def _check_workers(workers) -> int:
