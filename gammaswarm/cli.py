@@ -5,14 +5,13 @@ signal ends a command at once with exit code 128 + its number (gammaswarm/clitoo
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 from typing import List, Optional
 
 import typer
 
 from .clitools import (OneLineErrors, fail, install_signal_handlers, integer, interrupt_exit_code,
                        interrupt_verb, out_path, user_errors)
-from .params import ConfigError, parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
+from .params import parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
 from .result import TABLES, OutputError
 
 __all__ = ["app", "main", "fail", "user_errors"]

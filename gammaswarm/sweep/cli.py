@@ -180,7 +180,7 @@ def _print_design(spec, n_tasks: int, share: int | None, workers: int | None) ->
     console.print(memory, markup=False)
 
 
-def _print_table(make_table, title: str | None = None, caption: str | None = None) -> "Console":
+def _print_table(make_table, title: str | None = None, caption: str | None = None):
     """Print ``make_table(split)``: one column per design parameter when it fits, else one
     folded ``design`` column. On a terminal the title and caption are the table's; in a
     log or a pipe they are plain lines, and nothing is wrapped (the table has its natural
