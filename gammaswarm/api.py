@@ -53,15 +53,13 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     if chunk < reps:  # too large for memory at once: blocks of repetitions, same rows
         return Result.concat([
             simulate(p, reps=min(chunk, reps - i), seed=seed, point=point, first_rep=first_rep + i,
-                     samples=samples, robots=robots, engine=engine)
+                     samples=samples, robots=robots, events=events, engine=engine)
             for i in range(0, reps, chunk)])
     t0 = time.perf_counter()
     if engine == "fast":
         from .engine import run_batch
-    elif engine == "reference":
-        from .reference import run_batch
     else:
-        raise ConfigError(f"engine must be 'fast' or 'reference', got {engine!r}")
+        from .reference import run_batch
     recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
                      samples=samples, robots=robots, events=events)
     meta = {"engine": engine, "wall_s": time.perf_counter() - t0}

@@ -4,13 +4,14 @@ signal ends a command at once with exit code 128 + its number (gammaswarm/clitoo
 
 from __future__ import annotations
 
-from pathlib import Path
+import sys
 from typing import List, Optional
 
 import typer
 
-from .clitools import OneLineErrors, fail, install_signal_handlers, integer, out_path, user_errors
-from .params import ConfigError, parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
+from .clitools import (OneLineErrors, fail, install_signal_handlers, integer, interrupt_exit_code,
+                       interrupt_verb, out_path, user_errors)
+from .params import parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
 from .result import TABLES, OutputError
 
 __all__ = ["app", "main", "fail", "user_errors"]
@@ -79,7 +80,7 @@ def run(
     then the defaults."""
     from .memory import check_run
     from .params import make_params
-    from .result import TABLES, check_writable
+    from .result import check_writable
 
     params = make_params(run_overrides(algorithm=algorithm, env=env, preset=preset,
                                        termination=termination, max_ticks=max_ticks, sets=set_))
@@ -89,9 +90,9 @@ def run(
         existing = [t for t in TABLES if (out_dir / t).exists()]
         if existing:
             raise OutputError(f"{out_dir} already holds {', '.join(existing)}/; choose another --out")
-    check_run(params, reps, block=RUN_BLOCK, samples=samples, robots=robots, events=events)
-    res = _simulate_with_progress(params, reps, seed, dict(samples=samples, robots=robots, events=events),
-                                  quiet)
+    record = dict(samples=samples, robots=robots, events=events)
+    check_run(params, reps, block=RUN_BLOCK, **record)
+    res = _simulate_with_progress(params, reps, seed, record, quiet)
     if out_dir is not None:
         res.to_parquet(out_dir)
     from .summary import print_run_summary
@@ -136,8 +137,12 @@ def _simulate_with_progress(params, reps: int, seed: int, record: dict, quiet: b
 def main() -> None:
     """Entry point of the ``gammaswarm`` command."""
     install_signal_handlers()
-    _register_subcommands()
-    app()
+    try:
+        _register_subcommands()
+        app()
+    except KeyboardInterrupt as e:  # a stop signal outside a command (while importing)
+        typer.echo(interrupt_verb(e), err=True)
+        sys.exit(interrupt_exit_code(e))
 
 
 def _register_subcommands() -> None:

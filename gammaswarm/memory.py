@@ -57,12 +57,14 @@ def _buffer_bytes(buffers) -> int:
     return sum(math.prod(a.shape[1:]) * a.itemsize for a in buffers)
 
 
-def _engine_bytes(p: Params, samples: bool, events: bool = False) -> int:
-    from .engine.layout import allocate_output, allocate_state, event_capacity_guess, sample_capacity_guess
+def _engine_bytes(p: Params, samples: bool, events: bool) -> int:
+    from .engine.layout import (allocate_output, allocate_state, event_capacity_guess,
+                                sample_capacity_guess)
 
+    u64 = np.uint64
     try:
-        st = allocate_state(p, 0, np.zeros((0, 4), dtype=np.uint64), np.zeros((0, p.n_areas, 4), np.uint64),
-                            np.zeros((0, 4), dtype=np.uint64))
+        st = allocate_state(p, 0, np.zeros((0, 4), u64), np.zeros((0, p.n_areas, 4), u64),
+                            np.zeros((0, 4), u64))
         out = allocate_output(p, 0, sample_capacity_guess(p) if samples else 0,
                               event_capacity_guess(p) if events else 0)
     except (ValueError, OverflowError, MemoryError):  # a dimension beyond what numpy can index
@@ -70,7 +72,7 @@ def _engine_bytes(p: Params, samples: bool, events: bool = False) -> int:
     return _buffer_bytes(st) + _buffer_bytes(out)
 
 
-def _table_bytes(p: Params, samples: bool, robots: bool, events: bool = False) -> int:
+def _table_bytes(p: Params, samples: bool, robots: bool, events: bool) -> int:
     from .engine.layout import event_capacity_guess, sample_capacity_guess, timeseries_rows
 
     K = p.n_areas
@@ -91,7 +93,7 @@ _INTEGERS = None
 
 def _signature(p: Params, samples: bool, robots: bool, events: bool = False) -> tuple:
     """Buffer shapes and table rows follow from the integer parameters, the number of
-    areas and (for samples) the sample capacity: many design points share one."""
+    areas and the sample and event capacities: many design points share one."""
     global _INTEGERS
     if _INTEGERS is None:
         from operator import attrgetter
@@ -99,21 +101,18 @@ def _signature(p: Params, samples: bool, robots: bool, events: bool = False) -> 
         from .params import PARAMETERS
         _INTEGERS = attrgetter(*(n for n, f in PARAMETERS.items() if isinstance(f.default, int)))
     ints = _INTEGERS(p)
-    capacity = None
-    if samples:
-        from .engine.layout import sample_capacity_guess
-        capacity = sample_capacity_guess(p)
-    if events:
-        from .engine.layout import event_capacity_guess
-        capacity = (capacity, event_capacity_guess(p))
-    return ints, p.n_areas, samples, robots, events, capacity
+    capacities = None
+    if samples or events:
+        from .engine.layout import event_capacity_guess, sample_capacity_guess
+        capacities = (sample_capacity_guess(p) if samples else 0, event_capacity_guess(p) if events else 0)
+    return ints, p.n_areas, samples, robots, events, capacities
 
 
 def rep_memory(p: Params, *, samples: bool = False, robots: bool = False, events: bool = False,
                signature: tuple | None = None) -> RepMemory:
     """What one repetition of ``p`` needs (the reference twin keeps less state than the
     compiled engine; the engine's figure bounds both). ``signature``: ``_signature(p,
-    samples, robots)`` when the caller has it already."""
+    samples, robots, events)`` when the caller has it already."""
     key = signature or _signature(p, samples, robots, events)
     hit = _CACHE.get(key)
     if hit is None:
@@ -202,7 +201,7 @@ def format_bytes(n: float) -> str:
 
 # --- checks ----------------------------------------------------------------------------------
 
-def _culprit(p: Params, samples: bool, robots: bool, events: bool = False) -> str:
+def _culprit(p: Params, samples: bool, robots: bool, events: bool) -> str:
     """The size parameter that makes most of the estimate ('' when none stands out)."""
     from .params import PARAMETERS
 
@@ -219,8 +218,8 @@ def _culprit(p: Params, samples: bool, robots: bool, events: bool = False) -> st
             continue
         if full - smaller > saved:
             best, saved = f"{name}={getattr(p, name)}", full - smaller
-    if samples and not best:
-        return "recording samples"
+    if (samples or events) and not best:
+        return "recording " + " and ".join(t for t, on in (("samples", samples), ("events", events)) if on)
     return best if saved > full / 2 else ""
 
 
@@ -230,8 +229,9 @@ def _too_big(what: str, need: int, limit: int, source: str, culprit: str) -> Con
                        f"{format_bytes(limit)} available ({source})")
 
 
-def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = False, events: bool = False,
-               limit: tuple[int, str] | None = None, what: str = "one repetition") -> int:
+def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = False,
+               events: bool = False, limit: tuple[int, str] | None = None,
+               what: str = "one repetition") -> int:
     """How many of ``reps`` repetitions to run in one call so that it fits the memory
     limit (``reps`` when all fit); raise ConfigError when not even one does, or when the
     tables of all ``reps`` (kept together in the result) do not."""
@@ -250,8 +250,7 @@ def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = Fa
 
 
 def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, robots: bool = False,
-                 events: bool = False,
-                 what: str = "one repetition") -> int:
+                 events: bool = False, what: str = "one repetition") -> int:
     """Each of ``workers`` local processes' share of the memory limit; raise ConfigError
     when a task of ``reps`` repetitions of ``p`` (the hungriest point of a sweep) cannot
     run in it, even in smaller blocks."""
@@ -259,7 +258,8 @@ def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, r
     share = lim // max(workers, 1)
     shared = f"{source}, shared by {workers} workers" if workers > 1 else source
     try:
-        batch_reps(p, reps, samples=samples, robots=robots, events=events, limit=(share, shared), what=what)
+        batch_reps(p, reps, samples=samples, robots=robots, events=events, limit=(share, shared),
+                   what=what)
     except ConfigError as e:
         hint = ""
         if workers > 1 and rep_memory(p, samples=samples, robots=robots, events=events).peak <= lim:

@@ -266,8 +266,8 @@ def _validate_points(spec: SweepSpec) -> dict:
     from ..memory import _signature, rep_memory
 
     design = spec.points
-    samples, robots = "samples" in spec.record, "robots" in spec.record
-    events = "events" in spec.record
+    samples, robots, events = ("samples" in spec.record, "robots" in spec.record,
+                               "events" in spec.record)
     head = json.dumps({"engine": spec.engine, "format": FORMAT}, sort_keys=True, separators=(",", ":"))
     tail = json.dumps({"record": sorted(spec.record), "reps": spec.reps, "seed": spec.seed},
                       sort_keys=True, separators=(",", ":"))
@@ -284,7 +284,7 @@ def _validate_points(spec: SweepSpec) -> dict:
             signature = _signature(params, samples, robots, events)
             if signature not in seen:
                 if spec.engine == "fast":
-                    kernel_params(params, rec_samples=samples)  # the 63-bit timer keys
+                    kernel_params(params, rec_samples=samples, rec_events=events)  # 63-bit timer keys
                 seen.add(signature)
         except ConfigError as e:
             raise ConfigError(f"design point {index} ({design_label(overrides)}): {e}") from None
