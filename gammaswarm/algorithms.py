@@ -27,6 +27,13 @@ ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
     Algorithm("dmmd_sharing", "dmmd", sharing=True, description="dmmd + belief averaging in the nest"),
     Algorithm("dmmd_high_prior", "dmmd", defaults={"prior_b": 80000.0},
               description="dmmd with prior b = 8e4"),
+    # the decision rules the paper proposes as future work (Sec. VII; docs/model.md, "Robots at risk")
+    Algorithm("dmmd_sharing_weighted", "dmmd", sharing=True, defaults={"share_rule": "confidence"},
+              description="dmmd_sharing, each belief weighted by its sender's evidence"),
+    Algorithm("dmmd_info_gain", "dmmd", defaults={"target_rule": "info_gain"},
+              description="dmmd; undecided or tied robots visit the most informative area"),
+    Algorithm("dmmd_skip", "dmmd", defaults={"skip_margin": 0.25},
+              description="dmmd; confidently decided robots skip visits"),
 )}
 
 

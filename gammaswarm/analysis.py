@@ -20,6 +20,7 @@ Nothing here assumes two areas or that area 0 is the correct one.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -36,7 +37,8 @@ __all__ = [
     "parameter_columns", "varying_columns", "design_keys", "design_points", "summarize",
     "correct_fraction", "accuracy_over_time", "typical_run", "weibull_fit",
     "interarrival_fits", "WeibullFit", "rate_label", "rates_of", "setting_label", "algorithm_order",
-    "TABLES",
+    "TABLES", "PairedDifference", "paired_difference", "exposure_column", "scenario_labels",
+    "scorecard", "SCORECARD_METRICS",
 ]
 
 TABLES = ("runs", "timeseries", "samples", "robots")
@@ -519,3 +521,169 @@ def setting_label(env: str, rates: Sequence[float] | str) -> str:
     text = ", ".join(rate_label(r) for r in rates)
     return f"{env} (rates {text} per tick)" if env != "custom" else f"rates {text} per tick"
 
+
+# --- paired comparisons ------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """Mean difference ``b - a`` of a metric between two design points, over the
+    repetitions both have (paired by ``rep``: with common random numbers, the same world).
+
+    ``lo``, ``hi``: the t interval at ``level`` of the mean of the n paired differences,
+    ``diff ± t(n-1) sd/sqrt(n)``; ``se``: sd/sqrt(n). ``unpaired_lo``, ``unpaired_hi``:
+    Welch's interval for the same two sets of values taken as independent samples, to
+    show what pairing gains. NaN when n < 2 (a zero spread gives a zero-width interval).
+    """
+
+    metric: str
+    n: int
+    mean_a: float
+    mean_b: float
+    diff: float
+    se: float
+    lo: float
+    hi: float
+    level: float
+    unpaired_lo: float
+    unpaired_hi: float
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def paired_difference(a: pd.DataFrame, b: pd.DataFrame, metric: str, *, on: str = "rep",
+                      level: float = 0.95) -> PairedDifference:
+    """Pair the runs of ``a`` and ``b`` (two design points, e.g. the runs of two
+    algorithms in the same environment) by ``on`` and return the mean difference
+    ``b - a`` of ``metric`` with a t-based confidence interval (:class:`PairedDifference`).
+
+    Runs whose ``on`` value is in one side only, or whose metric is missing (NaN) on
+    either side, are left out. Each side must hold each ``on`` value at most once.
+    """
+    from scipy import stats
+
+    for side, name in ((a, "first"), (b, "second")):
+        for col in (on, metric):
+            if col not in side.columns:
+                raise DatasetError(f"paired_difference: the {name} set of runs has no column {col!r}")
+        if side[on].duplicated().any():
+            raise DatasetError(f"paired_difference: the {name} set of runs repeats {on} values; "
+                               f"select one design point per side")
+    if not 0 < level < 1:
+        raise ConfigError(f"level must be in (0, 1), got {level}")
+    m = a[[on, metric]].merge(b[[on, metric]], on=on, suffixes=("_a", "_b"))
+    x = m[f"{metric}_a"].astype("Float64").astype(float).to_numpy()
+    y = m[f"{metric}_b"].astype("Float64").astype(float).to_numpy()
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    n = int(len(x))
+    nan = math.nan
+    if n == 0:
+        return PairedDifference(metric, 0, nan, nan, nan, nan, nan, nan, level, nan, nan)
+    d = y - x
+    diff = float(d.mean())
+    if n < 2:
+        return PairedDifference(metric, n, float(x.mean()), float(y.mean()), diff, nan, nan, nan,
+                                level, nan, nan)
+    q = (1 + level) / 2
+    se = float(d.std(ddof=1) / math.sqrt(n))
+    half = float(stats.t.ppf(q, n - 1)) * se
+    va, vb = x.var(ddof=1) / n, y.var(ddof=1) / n
+    se_u = math.sqrt(va + vb)
+    if se_u > 0:
+        dof = (va + vb) ** 2 / ((va ** 2 if va else 0.0) / (n - 1) + (vb ** 2 if vb else 0.0) / (n - 1))
+        half_u = float(stats.t.ppf(q, dof)) * se_u
+    else:
+        half_u = 0.0
+    return PairedDifference(metric, n, float(x.mean()), float(y.mean()), diff, se, diff - half,
+                            diff + half, level, diff - half_u, diff + half_u)
+
+
+def exposure_column(runs: pd.DataFrame) -> str:
+    """``events_exposed`` (real events robots were exposed to) when the runs have it, else
+    ``events_observed`` (the same thing when every event is perceived)."""
+    return "events_exposed" if "events_exposed" in runs.columns else "events_observed"
+
+
+# --- the scorecard: every algorithm against a reference, scenario by scenario ---------------
+
+#: (column of the scorecard, what it summarises, the runs column it pairs)
+SCORECARD_METRICS = (("accuracy", "accuracy (mean)", "accuracy"),
+                     ("end_tick", "end tick (median)", "end_tick"),
+                     ("exposed", "events exposed (median)", None),     # exposure_column
+                     ("robots_lost", "robots lost (mean)", "robots_lost"))
+
+
+def scenario_labels(runs: pd.DataFrame, keys: Sequence[str]) -> pd.Series:
+    """A short label per run for its scenario (the design ``keys`` other than the
+    algorithm): the environment's name, or its rates when it is custom, then
+    ``name=value`` for each other key whose value differs from the first scenario's."""
+    keys = [k for k in keys if k != "algorithm"]
+    if not keys:
+        return pd.Series(str(runs["env"].iloc[0]) if "env" in runs else "base", index=runs.index)
+    shown = [k for k in keys if k not in ("env", "rates", *DERIVED) and not
+             (k.startswith("rate_") and k[5:].isdigit())]
+    groups = runs.groupby(keys, sort=False, dropna=False)
+    first = runs.iloc[0]
+    labels = pd.Series("", index=runs.index, dtype=object)
+    for _, g in groups:
+        row = g.iloc[0]
+        env = str(row["env"]) if "env" in row.index else "custom"
+        parts = [env] if env != "custom" else [
+            f"{len(rates_of(row))} areas " + ", ".join(rate_label(r) for r in rates_of(row))]
+        for k in shown:
+            same = (row[k] == first[k]) if not (pd.isna(row[k]) or pd.isna(first[k])) else \
+                (pd.isna(row[k]) and pd.isna(first[k]))
+            if not same:
+                parts.append(f"{k}={_short(row[k])}")
+        labels[g.index] = " ".join(parts)
+    return labels
+
+
+def _short(v) -> str:
+    if isinstance(v, (float, np.floating)):
+        return f"{float(v):g}"
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v)).lower()
+    return str(v)
+
+
+def scorecard(runs: pd.DataFrame, keys: Sequence[str] | None = None, reference: str = "dmmd",
+              level: float = 0.95) -> pd.DataFrame:
+    """One row per scenario and algorithm: ``runs``, ``accuracy`` (mean over runs with
+    survivors), ``end_tick`` (median), ``exposed`` (median events exposed,
+    :func:`exposure_column`), ``robots_lost`` (mean), ``extinct`` (runs with no survivor),
+    and for every algorithm but ``reference`` the paired difference against it in the
+    same scenario (:func:`paired_difference`, by rep): ``d_<metric>``, ``d_<metric>_lo``,
+    ``d_<metric>_hi`` (means of the differences; for end tick and exposure too).
+
+    The scenario is the design point without the algorithm (``keys``: the design keys,
+    default :func:`design_keys`); ``scenario`` holds its :func:`scenario_labels` label.
+    """
+    keys = list(design_keys(runs) if keys is None else keys)
+    if "algorithm" not in keys:
+        keys = ["algorithm", *keys]
+    scen_keys = [k for k in keys if k != "algorithm"]
+    runs = runs.assign(scenario=scenario_labels(runs, scen_keys).to_numpy(),
+                       exposed=runs[exposure_column(runs)].to_numpy())
+    if "robots_lost" not in runs.columns:
+        runs = runs.assign(robots_lost=0)
+    rows = []
+    for scen, g in runs.groupby("scenario", sort=False):
+        ref = g[g["algorithm"] == reference]
+        for alg, h in g.groupby("algorithm", sort=False):
+            row = {"scenario": scen, "algorithm": alg, "runs": len(h),
+                   "accuracy": float(h["accuracy"].astype(float).mean()),
+                   "end_tick": float(h["end_tick"].median()),
+                   "exposed": float(h["exposed"].median()),
+                   "robots_lost": float(h["robots_lost"].mean()),
+                   "extinct": int((h["reason"] == "extinct").sum())}
+            for name, _, col in SCORECARD_METRICS:
+                col = col or "exposed"
+                if alg != reference and len(ref) and h["point"].nunique() == 1 and ref["point"].nunique() == 1:
+                    pdiff = paired_difference(ref, h, col, level=level)
+                    row.update({f"d_{name}": pdiff.diff, f"d_{name}_lo": pdiff.lo, f"d_{name}_hi": pdiff.hi})
+                else:
+                    row.update({f"d_{name}": math.nan, f"d_{name}_lo": math.nan, f"d_{name}_hi": math.nan})
+            rows.append(row)
+    return pd.DataFrame(rows)

@@ -89,6 +89,16 @@ class Params:
     obs_factor: float = _p(2.0, "t_obs = obs_factor * hi(target)", lo=0, lo_open=True)
     share_weight: float = _p(0.5, "dmmd_sharing: weight of the nest mean in the shared update",
                              lo=0, hi=1)
+    # --- robots at risk and the paper's proposed rules (docs/model.md, "Robots at risk") ---
+    damage_prob: float = _p(0.0, "probability that a real hazard event destroys each robot measuring "
+                            "there", lo=0, hi=1)
+    failure_rate: float = _p(0.0, "spontaneous breakdowns per robot and tick (a Poisson process)", lo=0)
+    share_rule: str = _p("mean", "sharing: mean of the nest's beliefs, or confidence-weighted",
+                         choices=("mean", "confidence"))
+    target_rule: str = _p("vote", "where an undecided or tied robot goes: vote (random), or info_gain",
+                          choices=("vote", "info_gain"))
+    skip_margin: float = _p(0.0, "skip the visit when the intervals are separated by more than this "
+                            "fraction of the wider one (0: never)", lo=0)
     # --- baseline ----------------------------------------------------------------
     base_t_obs: float = _p(1000.0, "baseline: initial observation timer", lo=1)
     base_balance: int = _p(5, "baseline: visit the least visited area when counts differ by more",
@@ -243,7 +253,24 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     if p.base_events_lo > p.base_events_hi:
         raise ConfigError(f"base_events_lo ({p.base_events_lo}) must not exceed base_events_hi "
                           f"({p.base_events_hi})")
+    _check_rules(p)
     return p
+
+
+def _check_rules(p: Params) -> None:
+    """A decision rule switched on where the algorithm has nothing for it to change is an
+    error, not silently ignored (docs/model.md, "Robots at risk")."""
+    alg = ALGORITHMS[p.algorithm]
+    if p.share_rule != "mean" and not alg.sharing:
+        sharing = ", ".join(n for n, a in ALGORITHMS.items() if a.sharing)
+        raise ConfigError(f"share_rule = {p.share_rule} needs an algorithm that shares beliefs "
+                          f"({sharing}); {p.algorithm} does not")
+    if alg.controller == "baseline":
+        if p.target_rule != "vote":
+            raise ConfigError(f"target_rule = {p.target_rule} needs a DMMD algorithm; baseline "
+                              f"has no belief to measure information by")
+        if p.skip_margin > 0:
+            raise ConfigError("skip_margin needs a DMMD algorithm; baseline has no credible intervals")
 
 
 def parse_value(text: str) -> Any:

@@ -30,15 +30,19 @@ from collections import deque
 import numpy as np
 from scipy.special import gammaincinv
 
+from .algorithms import get_algorithm
 from .params import Params
 from .result import REASON_CODE, RepRecord
-from .seeding import rep_generator
+from .seeding import BREAKDOWNS, DAMAGE, rep_generator, risk_generator
 
 __all__ = ["run_batch", "run_rep", "credible_interval", "opinion_from_belief", "majority_vote",
-           "visit_samples", "AreaBelief"]
+           "visit_samples", "AreaBelief", "confidence_share", "info_gain_target", "wrong_probability",
+           "skips_visit", "breakdown_ticks", "CONTROLLERS"]
 
-KNOWN_ALGORITHMS = ("baseline", "dmmd", "dmmd_sharing", "dmmd_high_prior")
-NESTING, LEAVING, MEASURING, RETURNING = 0, 1, 2, 3
+# The twin follows the algorithm registry (gammaswarm/algorithms.py) like the engine: an
+# algorithm is a controller, a sharing flag and parameter defaults (already in Params).
+CONTROLLERS = ("baseline", "dmmd")
+NESTING, LEAVING, MEASURING, RETURNING, LOST = 0, 1, 2, 3, 4
 UNDECIDED = -1
 
 # ---------------------------------------------------------------------------------
@@ -105,6 +109,76 @@ def majority_vote(own: int, ballots: list, K: int, choice) -> int:
     return choice([k for k in range(K) if tally[k] == top])
 
 
+# ---------------------------------------------------------------------------------
+# the rules of "Robots at risk" (docs/model.md), written out plainly
+
+
+def confidence_share(a: float, b: float, senders: list, prior_a: float, weight: float):
+    """share_rule = confidence, one area: the arriving robot's (a, b) and the senders'
+    [(a_j, b_j), ...]. Each sender weighs c_j = a_j - prior_a; the robot moves towards
+    the weighted means by weight * min(1, mean c_j / (a - prior_a)). Returns (a, b,
+    changed); unchanged when no sender has any evidence."""
+    conf = [aj - prior_a for aj, _ in senders]
+    total = sum(conf)
+    if not total > 0.0:
+        return a, b, False
+    a_bar = sum(c * aj for c, (aj, _) in zip(conf, senders)) / total
+    b_bar = sum(c * bj for c, (_, bj) in zip(conf, senders)) / total
+    mean_conf = total / len(senders)
+    own = a - prior_a
+    lam = weight if own <= mean_conf else weight * mean_conf / own
+    return (1.0 - lam) * a + lam * a_bar, (1.0 - lam) * b + lam * b_bar, True
+
+
+def wrong_probability(a: list, b: list) -> float:
+    """Approximate probability that the area with the largest ln(b/a) is not the safest:
+    ln(theta_k) ~ Normal(ln(b_k/a_k), 1/a_k), summed over the other areas (union bound)."""
+    mu = [math.log(bk / ak) for ak, bk in zip(a, b)]
+    lead = max(range(len(a)), key=lambda k: (mu[k], -k))   # ties: the lowest index
+    total = 0.0
+    for j in range(len(a)):
+        if j != lead:
+            z = (mu[lead] - mu[j]) / math.sqrt(1.0 / a[lead] + 1.0 / a[j])
+            total += 0.5 * math.erfc(z / math.sqrt(2.0))
+    return total
+
+
+def info_gain_target(a: list, b: list, hi: list, obs_factor: float, choice) -> int:
+    """target_rule = info_gain: the area whose planned visit (t_obs = max(1, ceil(obs_factor
+    hi_k)), bringing t_obs a_k / b_k events on average, lowers wrong_probability most
+    (a_k -> a_k + that, ln(b_k/a_k) kept); exact ties go to ``choice`` (uniform)."""
+    now = wrong_probability(a, b)
+    gains = []
+    for k in range(len(a)):
+        t_obs = max(1, math.ceil(obs_factor * hi[k]))
+        after = list(a)
+        after[k] = a[k] + t_obs * a[k] / b[k]
+        b_after = list(b)
+        b_after[k] = b[k] * after[k] / a[k]   # keeps ln(b_k/a_k)
+        gains.append(now - wrong_probability(after, b_after))
+    top = max(gains)
+    return choice([k for k in range(len(a)) if gains[k] == top])
+
+
+def skips_visit(opinion: int, lo: list, hi: list, margin: float) -> bool:
+    """skip_margin: a decided robot skips when lo of its opinion exceeds the highest hi of
+    the other areas by more than margin times the wider of those two intervals."""
+    if opinion < 0 or margin <= 0:
+        return False
+    j = max((k for k in range(len(lo)) if k != opinion), key=lambda k: (hi[k], -k))
+    gap = lo[opinion] - hi[j]
+    return gap > margin * max(hi[opinion] - lo[opinion], hi[j] - lo[j])
+
+
+def breakdown_ticks(rng: np.random.Generator, n: int, rate: float) -> list:
+    """failure_rate: each robot's breakdown tick; a robot breaks down in a tick with
+    probability 1 - exp(-rate), independently (the first such tick: a geometric number)."""
+    if rate <= 0:
+        return [None] * n
+    q = -math.expm1(-rate)
+    return [int(t) - 1 for t in rng.geometric(q, size=n)]
+
+
 def visit_samples(start: int, events: list) -> list:
     """Interarrival samples of one visit that began at tick ``start``.
 
@@ -163,7 +237,8 @@ class AreaBelief:
 
 
 # ---------------------------------------------------------------------------------
-# randomness: everything of a repetition comes from its one numpy Generator
+# randomness: everything of a repetition comes from its one numpy Generator, except
+# breakdowns and damage, which draw from the repetition's risk stream (seeding.py)
 
 
 class _Randoms:
@@ -217,7 +292,8 @@ class _Randoms:
 
 class Robot:
     __slots__ = ("idx", "state", "start", "end", "target", "t_obs", "opinion", "bcast", "heard",
-                 "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits")
+                 "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits",
+                 "lost")
 
     def __init__(self, idx: int, K: int, p: Params, first_stay: int, baseline: bool):
         self.idx = idx
@@ -232,6 +308,7 @@ class Robot:
         self.events = [0] * K           # own events (= samples) per area, whole run
         self.visits = [0] * K           # own completed visits per area
         self.visit_events = []          # (tick, count) seen during the current visit
+        self.lost = -1                  # tick it was destroyed, -1 while it lives
         if baseline:
             self.belief = None
             self.T = float(p.base_t_obs)
@@ -252,20 +329,23 @@ class Robot:
 
 
 def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robots: bool = False,
-            visit_log: list | None = None, nest_log: dict | None = None) -> RepRecord:
-    """Simulate one repetition tick by tick.
+            visit_log: list | None = None, nest_log: dict | None = None,
+            risk: tuple | None = None) -> RepRecord:
+    """Simulate one repetition tick by tick. ``risk``: the Generators (breakdowns, damage)
+    of the repetition's risk stream, needed when failure_rate or damage_prob is > 0.
 
     Testing aids: ``visit_log``, when given, receives ``(robot, area, start, t_obs,
     n_events)`` for every completed visit; ``nest_log`` (a dict) gets lists ``"stays"``
     of ``(robot, start, end, broadcast opinion)`` for every nest stay begun (DMMD family)
     and ``"votes"`` of ``(robot, start, end, {robot: opinion heard})`` at every stay's end."""
-    if p.algorithm not in KNOWN_ALGORITHMS:
-        raise NotImplementedError(f"the reference twin implements {', '.join(KNOWN_ALGORITHMS)}; "
-                                  f"not {p.algorithm!r}")
+    alg = get_algorithm(p.algorithm)
+    if alg.controller not in CONTROLLERS:
+        raise NotImplementedError(f"the reference twin implements the controllers "
+                                  f"{', '.join(CONTROLLERS)}; not {alg.controller!r}")
     K = p.n_areas
     N = p.n_robots
-    baseline = p.algorithm == "baseline"
-    sharing = p.algorithm == "dmmd_sharing"
+    baseline = alg.controller == "baseline"
+    sharing = alg.sharing
     interarrival = p.estimator == "interarrival"
     level = p.ci_level
     travel = p.travel_ticks
@@ -277,6 +357,13 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
     rnd = _Randoms(rng, p.rates)
     first = rng.integers(1, p.init_wait_max + 1, size=N).tolist()
     bots = [Robot(i, K, p, int(first[i]), baseline) for i in range(N)]
+    if (p.failure_rate > 0 or p.damage_prob > 0) and risk is None:
+        raise ValueError("failure_rate and damage_prob need the risk stream (risk=...)")
+    breakdowns: dict = {}           # tick -> robots that break down then (step 0)
+    for i, tb in enumerate(breakdown_ticks(risk[0], N, p.failure_rate) if p.failure_rate > 0 else []):
+        if tb < p.max_ticks:
+            breakdowns.setdefault(tb, []).append(bots[i])
+    damage_rng = risk[1] if p.damage_prob > 0 else None
 
     schedule: dict = {}             # tick -> robots whose current state ends then
     for r in bots:
@@ -293,16 +380,32 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
     sum_t_diss = 0.0
     n_t_diss = 0
     all_decided_tick = -1
+    n_lost = 0
+    first_loss = -1
+    skipped = 0
     s_robot, s_area, s_tick, s_x, s_fa = [], [], [], [], []
-    ts_tick, ts_counts, ts_events = [], [], []
+    ts_tick, ts_counts, ts_events, ts_lost = [], [], [], []
 
     def counts_now() -> list:
+        """Robots per opinion (last: undecided), survivors only."""
         c = [0] * (K + 1)
         for r in bots:
-            c[r.opinion if r.opinion >= 0 else K] += 1
+            if r.lost < 0:
+                c[r.opinion if r.opinion >= 0 else K] += 1
         return c
 
     changed = False
+
+    # --- a robot is destroyed: it leaves the nest and its area, its timer is dropped --
+    def destroy(r: Robot, t: int) -> None:
+        nonlocal n_lost, first_loss, changed
+        nesting.discard(r.idx)
+        r.state = LOST
+        r.lost = t
+        n_lost += 1
+        if first_loss < 0:
+            first_loss = t
+        changed = True
 
     def set_opinion(r: Robot, op: int) -> None:
         nonlocal changed
@@ -320,8 +423,35 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
         r.end = t + duration
         schedule.setdefault(r.end, []).append(r)
 
+    def intervals(r: Robot) -> tuple[list, list]:
+        los, his = [], []
+        for bl in r.belief:
+            lo, hi = credible_interval(bl.a, bl.b, level)
+            los.append(lo)
+            his.append(hi)
+        return los, his
+
+    def dissemination_time(r: Robot) -> int:
+        los, his = intervals(r)
+        widths = [hi - lo for lo, hi in zip(los, his)]
+        if p.diss_width == "opinion" and r.opinion >= 0:
+            width = widths[r.opinion]
+        else:
+            width = max(widths)
+        w = width / p.time_scale
+        return max(1, math.ceil(min(p.c_diss / (w + p.diss_offset), p.t_diss_max)))
+
     # --- step 1: Nesting ends -> Leaving (choose the target; vote) -----------------
     def leave_nest(r: Robot, t: int) -> None:
+        nonlocal skipped
+        if not baseline and p.skip_margin > 0 and min(r.events) >= p.warmup_samples:
+            los, his = intervals(r)
+            if skips_visit(r.opinion, los, his, p.skip_margin):
+                # the same stay goes on (heard, start and broadcast kept)
+                skipped += 1
+                r.end = t + dissemination_time(r)
+                schedule.setdefault(r.end, []).append(r)
+                return
         nesting.discard(r.idx)
         if nest_log is not None and not baseline:
             nest_log["votes"].append((r.idx, r.start, t, dict(r.heard)))
@@ -339,9 +469,14 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                 ballots = [r.heard[j] for j in sorted(r.heard) if r.heard[j] >= 0]
                 if loss > 0.0:
                     ballots = [o for o in ballots if rnd.uniform() >= loss]
-                r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
-                if p.vote_adopt and ballots:
-                    set_opinion(r, r.target)
+                tally = [ballots.count(k) + (r.opinion == k) for k in range(K)]
+                if p.target_rule == "info_gain" and (r.opinion < 0 or tally.count(max(tally)) > 1):
+                    a, b = r.ab()
+                    r.target = info_gain_target(a, b, intervals(r)[1], p.obs_factor, rnd.choice)
+                else:
+                    r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
+                    if p.vote_adopt and ballots:
+                        set_opinion(r, r.target)
         r.heard = {}
         put(r, LEAVING, t, travel)
 
@@ -411,7 +546,17 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                 others = [j for j in sorted(nesting) if bots[j].start < t]
                 if loss > 0.0:
                     others = [j for j in others if rnd.uniform() >= loss]
-                if others:
+                if others and p.share_rule == "confidence":
+                    any_change = False
+                    for k in range(K):
+                        bl = r.belief[k]
+                        bl.a, bl.b, ch = confidence_share(
+                            bl.a, bl.b, [(bots[j].belief[k].a, bots[j].belief[k].b) for j in others],
+                            p.prior_a, w_share)
+                        any_change |= ch
+                    if any_change:
+                        recompute_opinion(r)
+                elif others:
                     m = len(others)
                     for k in range(K):
                         abar = sum(bots[j].belief[k].a for j in others) / m
@@ -420,16 +565,7 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                         bl.a = (1.0 - w_share) * bl.a + w_share * abar
                         bl.b = (1.0 - w_share) * bl.b + w_share * bbar
                     recompute_opinion(r)
-            widths = []
-            for bl in r.belief:
-                lo, hi = credible_interval(bl.a, bl.b, level)
-                widths.append(hi - lo)
-            if p.diss_width == "opinion" and r.opinion >= 0:
-                width = widths[r.opinion]
-            else:
-                width = max(widths)
-            w = width / p.time_scale
-            stay = max(1, math.ceil(min(p.c_diss / (w + p.diss_offset), p.t_diss_max)))
+            stay = dissemination_time(r)
             sum_t_diss += stay
             n_t_diss += 1
         r.bcast = r.opinion
@@ -447,7 +583,12 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
             ts_tick.append(t)
             ts_counts.append(counts_now())
             ts_events.append(tot_events)
+            ts_lost.append(n_lost)
         changed = False
+
+        for r in breakdowns.pop(t, ()):                     # 0. breakdowns (by index)
+            if r.lost < 0:
+                destroy(r, t)
 
         due = schedule.pop(t, None)
         if due:
@@ -480,24 +621,37 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                 if c:
                     for r in bots:
                         if r.state == MEASURING and r.target == k:
+                            # damage: each event, booked first, destroys with damage_prob
+                            seen, hit = c, False
+                            if damage_rng is not None:
+                                for j in range(c):
+                                    if damage_rng.random() < p.damage_prob:
+                                        seen, hit = j + 1, True
+                                        break
                             prev = r.visit_events[-1][0] if r.visit_events else r.start
                             first = not r.visit_events
-                            r.visit_events.append((t, c))
-                            r.events[k] += c
-                            tot_events += c
+                            r.visit_events.append((t, seen))
+                            r.events[k] += seen
+                            tot_events += seen
                             if samples:
-                                for j in range(c):
+                                for j in range(seen):
                                     s_robot.append(r.idx)
                                     s_area.append(k)
                                     s_tick.append(t)
                                     s_x.append(float(t - prev if j == 0 else 0))
                                     s_fa.append(first and j == 0)
+                            if hit:
+                                destroy(r, t)
 
         if changed:                                         # 6. termination check
             c = counts_now()
+            alive = N - n_lost
+            if alive == 0:
+                end_tick, reason = t, REASON_CODE["extinct"]
+                break
             if c[K] == 0 and all_decided_tick < 0:
                 all_decided_tick = t
-            if term == "consensus" and c[K] == 0 and max(c[:K]) == N:
+            if term == "consensus" and c[K] == 0 and max(c[:K]) == alive:
                 end_tick, reason = t, REASON_CODE["consensus"]
                 break
             if term == "opinion" and c[K] == 0:
@@ -508,10 +662,12 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
     if ts_tick and ts_tick[-1] == end_tick:
         ts_counts[-1] = final
         ts_events[-1] = tot_events
+        ts_lost[-1] = n_lost
     else:
         ts_tick.append(end_tick)
         ts_counts.append(final)
         ts_events.append(tot_events)
+        ts_lost.append(n_lost)
 
     rec = RepRecord(
         end_tick=int(end_tick),
@@ -528,6 +684,8 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
         ts_tick=np.asarray(ts_tick, dtype=np.int64),
         ts_counts=np.asarray(ts_counts, dtype=np.int64).reshape(len(ts_tick), K + 1),
         ts_events=np.asarray(ts_events, dtype=np.int64),
+        n_lost=int(n_lost), first_loss_tick=int(first_loss), skipped_visits=int(skipped),
+        ts_lost=np.asarray(ts_lost, dtype=np.int64),
     )
     if samples:
         rec.samples = {
@@ -550,6 +708,7 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
             "b": b,
             "events": np.asarray([r.events for r in bots], dtype=np.int64).reshape(N, K),
             "visits": np.asarray([r.visits for r in bots], dtype=np.int64).reshape(N, K),
+            "lost_tick": np.asarray([r.lost for r in bots], dtype=np.int64),
         }
     return rec
 
@@ -557,6 +716,8 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
 def run_batch(params: Params, *, reps: int, seed: int, point: int, first_rep: int,
               samples: bool, robots: bool) -> list[RepRecord]:
     """Run repetitions ``first_rep .. first_rep+reps-1``; repetition r draws everything
-    from ``seeding.rep_generator(seed, point, r)``."""
-    return [run_rep(params, rep_generator(seed, point, r), samples=samples, robots=robots)
+    from ``seeding.rep_generator(seed, point, r)``, except breakdowns and damage, which
+    come from its risk stream ``seeding.risk_generator(seed, r, ...)``."""
+    return [run_rep(params, rep_generator(seed, point, r), samples=samples, robots=robots,
+                    risk=(risk_generator(seed, r, BREAKDOWNS), risk_generator(seed, r, DAMAGE)))
             for r in range(first_rep, first_rep + reps)]

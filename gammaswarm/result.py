@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 
 from .params import Params
 
-REASONS = ("consensus", "opinion", "timeout")
+REASONS = ("consensus", "opinion", "timeout", "extinct")  # engine/recording.py codes
 REASON_CODE = {name: i for i, name in enumerate(REASONS)}
 TABLES = ("runs", "timeseries", "samples", "robots")
 
@@ -50,7 +50,12 @@ class RepRecord:
     ts_counts: np.ndarray          # [T, K+1] robots per opinion (last column undecided)
     ts_events: np.ndarray          # [T] events observed so far
     samples: dict | None = None    # robot, area, tick, x, from_arrival: arrays [S]
-    robots: dict | None = None     # opinion [N], a, b, events, visits: [N, K]
+    robots: dict | None = None     # opinion [N], a, b, events, visits: [N, K], lost_tick [N]
+    # robots at risk (docs/model.md, "Robots at risk")
+    n_lost: int = 0                # robots destroyed by the end
+    first_loss_tick: int = -1      # tick of the first loss, -1 if none
+    skipped_visits: int = 0        # visits skipped (skip_margin)
+    ts_lost: np.ndarray | None = None  # [T] robots lost by each timeseries row (None: zeros)
 
 
 def run_id(point: int, rep: int) -> str:
@@ -73,7 +78,7 @@ def param_columns(params: Params) -> dict:
 
 
 def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    K, N = params.n_areas, params.n_robots
+    K = params.n_areas
     correct = params.correct_area
     rows = []
     base = param_columns(params)
@@ -83,10 +88,12 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
         row.update(base)
         row["end_tick"] = int(r.end_tick)
         row["reason"] = REASONS[r.reason]
-        row["accuracy"] = float(r.counts[correct]) / N if correct >= 0 else float("nan")
-        row["frac_undecided"] = float(r.counts[K]) / N
+        N = params.n_robots - r.n_lost  # fractions are of the survivors (none: NaN)
+        nan = float("nan")
+        row["accuracy"] = float(r.counts[correct]) / N if correct >= 0 and N else nan
+        row["frac_undecided"] = float(r.counts[K]) / N if N else nan
         for k in range(K):
-            row[f"frac_{k}"] = float(r.counts[k]) / N
+            row[f"frac_{k}"] = float(r.counts[k]) / N if N else nan
         row["events_observed"] = int(r.events_observed)
         for k in range(K):
             row[f"visits_{k}"] = int(r.visits[k])
@@ -95,9 +102,13 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
         row["all_decided_tick"] = int(r.all_decided_tick) if r.all_decided_tick >= 0 else None
         row["mean_t_obs"] = r.sum_t_obs / r.n_t_obs if r.n_t_obs else float("nan")
         row["mean_t_diss"] = r.sum_t_diss / r.n_t_diss if r.n_t_diss else float("nan")
+        row["robots_lost"] = int(r.n_lost)
+        row["first_loss_tick"] = int(r.first_loss_tick) if r.first_loss_tick >= 0 else None
+        row["visits_skipped"] = int(r.skipped_visits)
         rows.append(row)
     df = pd.DataFrame(rows)
     df["all_decided_tick"] = df["all_decided_tick"].astype("Int64")
+    df["first_loss_tick"] = df["first_loss_tick"].astype("Int64")
     return df
 
 
@@ -121,6 +132,8 @@ def _timeseries_table(params: Params, point: int, first_rep: int, recs: list[Rep
     for k in range(K):
         columns[f"n_{k}"] = ([c[:, k] for c in counts], np.int64)
     columns["events"] = ([r.ts_events for r in recs], np.int64)
+    columns["n_lost"] = ([r.ts_lost if r.ts_lost is not None else np.zeros(len(r.ts_tick), np.int64)
+                          for r in recs], np.int64)
     return _stack(point, first_rep, [len(r.ts_tick) for r in recs], columns)
 
 
@@ -139,7 +152,11 @@ def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepReco
         arrs = [np.asarray(r.robots[name]).reshape(N, K) for r in recs]
         for k in range(K):
             columns[f"{name}_{k}"] = ([a[:, k] for a in arrs], dtype)
-    return _stack(point, first_rep, [N] * len(recs), columns)
+    df = _stack(point, first_rep, [N] * len(recs), columns)
+    lost = np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
+                           for r in recs]) if recs else np.zeros(0, np.int64)
+    df["lost_tick"] = pd.arrays.IntegerArray(lost, lost < 0)  # null while the robot lives
+    return df
 
 
 @dataclass

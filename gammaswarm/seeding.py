@@ -28,3 +28,36 @@ def rep_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
 def rep_generator(seed: int, point: int, rep: int) -> np.random.Generator:
     """A NumPy Generator for one repetition (used by the reference twin)."""
     return np.random.default_rng(rep_seed_sequence(seed, point, rep))
+
+
+# --- the risk stream (docs/model.md, "Robots at risk") --------------------------------
+#
+# Breakdowns and damage draw from a stream of their own, seeded by (seed, rep) alone and
+# not by the design point, so that every algorithm and every design point run with the
+# same seed faces the same breakdown times (common random numbers), and so that the
+# robots' own stream (SeedSequence(seed, spawn_key=(point, rep))) is not touched: with
+# both failure parameters 0 nothing is drawn from it and every table is as before. The
+# tag in the entropy keeps it apart from the robots' streams for any point.
+
+RISK_TAG = 0x7269736B                 # "risk"
+BREAKDOWNS, DAMAGE = 0, 1             # the two uses of a repetition's risk stream
+
+
+def risk_seed_sequence(seed: int, rep: int, use: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([int(seed), RISK_TAG], spawn_key=(int(rep), int(use)))
+
+
+def risk_generator(seed: int, rep: int, use: int) -> np.random.Generator:
+    """NumPy Generator of one use (BREAKDOWNS or DAMAGE) of repetition ``rep``'s risk stream."""
+    return np.random.default_rng(risk_seed_sequence(seed, rep, use))
+
+
+def risk_states(seed: int, first_rep: int, reps: int) -> np.ndarray:
+    """xoshiro256** states [reps, 4] of the DAMAGE stream, for the compiled engine."""
+    out = np.empty((reps, 4), dtype=np.uint64)
+    for i in range(reps):
+        s = risk_seed_sequence(seed, first_rep + i, DAMAGE).generate_state(4, np.uint64)
+        if not s.any():
+            s[0] = 1
+        out[i] = s
+    return out

@@ -86,4 +86,21 @@ SCENARIOS: dict[str, dict] = {
     # the other to get 8 samples of each, where without warm-up it would go 50:50 (the
     # tests/test_agreement.py power check: dropping warm-up moves visits_1 by ~70%)
     "warmup_rare": _s(algorithm="dmmd", **(_EASY | dict(rates=[1 / 100, 1 / 20]))),
+    # robots at risk (issue 9; docs/model.md, "Robots at risk"): losses by damage and by
+    # breakdowns, about half the swarm within a run, on each controller and with sharing
+    "damage": _s(algorithm="dmmd", **(_EASY | dict(damage_prob=0.004))),
+    "damage_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(damage_prob=0.004))),
+    "damage_baseline": _s(algorithm="baseline", **(_EASY | dict(damage_prob=0.004)), **_BASE),
+    "breakdowns": _s(algorithm="dmmd_sharing", **(_EASY | dict(failure_rate=5e-5))),
+    "breakdowns_baseline": _s(algorithm="baseline", **(_EASY | dict(failure_rate=5e-5)), **_BASE),
+    # the proposed decision rules, each registered algorithm and each switch
+    "sharing_weighted_easy": _s(algorithm="dmmd_sharing_weighted", **_EASY),
+    "sharing_weighted_difficult": _s(algorithm="dmmd_sharing_weighted", **_DIFF),
+    "sharing_weighted_loss": _s(algorithm="dmmd_sharing_weighted", **(_EASY | dict(message_loss=0.3))),
+    "info_gain_easy": _s(algorithm="dmmd_info_gain", **_EASY),
+    "info_gain_three_areas": _s(algorithm="dmmd_info_gain", **(_EASY | dict(
+        rates=[1 / 20, 1 / 50, 1 / 25], max_ticks=100_000))),
+    "info_gain_adopt": _s(algorithm="dmmd_info_gain", **(_EASY | dict(vote_adopt=True))),
+    "skip": _s(algorithm="dmmd_skip", **_EASY),
+    "skip_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(skip_margin=0.3))),
 }

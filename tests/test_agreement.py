@@ -114,6 +114,10 @@ def metric_names(name: str) -> list[str]:
         m.append("mean_t_diss")
     m += [f"mean_x_{k}" for k in range(K)]
     m += [f"pooled_x_{k}" for k in range(K)]
+    if p.damage_prob > 0 or p.failure_rate > 0:   # robots at risk: losses, and how runs end
+        m += ["robots_lost", "reason"]
+    if p.skip_margin > 0:
+        m.append("visits_skipped")
     return m
 
 
@@ -196,8 +200,8 @@ def pooled_cluster_p(xa, runa, xb, runb, bins: int = POOLED_BINS) -> float:
 
 def per_run(res, K: int) -> pd.DataFrame:
     d = res.runs.set_index("rep")
-    out = d[["end_tick", "accuracy", "events_observed", "mean_t_obs", "mean_t_diss"]
-            + [f"visits_{k}" for k in range(K)]].copy()
+    out = d[["end_tick", "accuracy", "events_observed", "mean_t_obs", "mean_t_diss", "reason",
+             "robots_lost", "visits_skipped"] + [f"visits_{k}" for k in range(K)]].copy()
     mx = res.samples.groupby(["rep", "area"]).x.mean().unstack()
     for k in range(K):
         out[f"mean_x_{k}"] = mx[k] if k in mx.columns else np.nan
@@ -221,8 +225,8 @@ def compare_sides(name: str, a, b) -> dict[str, float]:
     (ta, sa), (tb, sb) = a, b
     pv = {}
     for m in metric_names(name):
-        if m == "accuracy":
-            pv[m] = categorical_p(ta[m].to_numpy(), tb[m].to_numpy())
+        if m in ("accuracy", "reason"):  # accuracy is NaN when no robot survives
+            pv[m] = categorical_p(ta[m].dropna().to_numpy(), tb[m].dropna().to_numpy())
         elif m.startswith("pooled_x_"):
             k = int(m.rsplit("_", 1)[1])
             xa, xb = sa[sa.area == k], sb[sb.area == k]
@@ -285,5 +289,5 @@ def test_engine_matches_reference(name):
     pv = compare_sides(name, (ta, sa), (tb, sb))
     bad = {m: p for m, p in pv.items() if not p >= ALPHA}
     summary = {m: (round(float(ta[m].mean()), 4), round(float(tb[m].mean()), 4))
-               for m in bad if m in ta.columns}
+               for m in bad if m in ta.columns and m != "reason"}
     assert not bad, f"{name}: p < {ALPHA:.2g} for {bad}; means (reference, fast): {summary}"

@@ -113,7 +113,9 @@ def test_algorithm_contract(engine, algorithm, K):
 
 
 def test_every_algorithm_has_a_twin():
-    assert set(ALGORITHMS) <= set(reference.KNOWN_ALGORITHMS)
+    # the twin reads the registry: an algorithm is a controller it implements, a sharing
+    # flag and parameter defaults (so no registered variant can run differently there)
+    assert {a.controller for a in ALGORITHMS.values()} <= set(reference.CONTROLLERS)
 
 
 def test_engines_give_the_same_columns_and_dtypes():

@@ -19,8 +19,9 @@ from pathlib import Path
 
 from ..params import Params
 from ..result import RepRecord
-from ..seeding import rep_states
+from ..seeding import rep_states, risk_states
 from ..system import usable_cores
+from .failures import breakdown_schedule
 from .layout import allocate_output, allocate_state, kernel_params, sample_capacity_guess
 from .quantile import tables
 
@@ -78,8 +79,9 @@ def default_threads() -> int:
     return usable_cores()
 
 
-def _run(p: Params, kp, reps: int, states: np.ndarray, capacity: int, threads: int | None = None):
-    st = allocate_state(p, reps, states)
+def _run(p: Params, kp, reps: int, states: np.ndarray, risk: tuple, capacity: int,
+         threads: int | None = None):
+    st = allocate_state(p, reps, states, risk)
     out = allocate_output(p, reps, capacity)
     from .kernel import run_reps
 
@@ -100,12 +102,16 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
               samples: bool = False, robots: bool = False) -> list[RepRecord]:
     kp = kernel_params(p, rec_samples=samples)
     states = rep_states(seed, point, first_rep, reps)
+    # the risk stream: seeded by (seed, rep) alone (seeding.py); nothing drawn when off
+    risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
+            *breakdown_schedule(p, seed, first_rep, reps))
     capacity = sample_capacity_guess(p) if samples else 0
-    st, out = _run(p, kp, reps, states, capacity)
+    st, out = _run(p, kp, reps, states, risk, capacity)
     if samples:
         over = np.flatnonzero(out.s_len > capacity)
         if over.size:  # rerun those repetitions from their seeds with enough room
-            _, out2 = _run(p, kp, over.size, states[over], int(out.s_len[over].max()))
+            _, out2 = _run(p, kp, over.size, states[over], tuple(a[over] for a in risk),
+                           int(out.s_len[over].max()))
             extra = {j: (out2, m) for m, j in enumerate(over)}
         else:
             extra = {}
@@ -121,6 +127,8 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             sum_t_diss=float(out.sum_t_diss[r]), n_t_diss=int(out.n_t_diss[r]),
             ts_tick=out.ts_tick[r, :n].copy(), ts_counts=out.ts_counts[r, :n].copy(),
             ts_events=out.ts_events[r, :n].copy(),
+            n_lost=p.n_robots - int(st.risk_n[r, 0]), first_loss_tick=int(out.risk_out[r, 0]),
+            skipped_visits=int(out.risk_out[r, 1]), ts_lost=out.ts_lost[r, :n].copy(),
         )
         rec.n_changes = int(out.n_changes[r])
         if samples:
@@ -131,6 +139,7 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
                            "from_arrival": o.s_from[m, :s].copy()}
         if robots:
             rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
-                          "events": st.own_samples[r].copy(), "visits": st.visits[r].copy()}
+                          "events": st.own_samples[r].copy(), "visits": st.visits[r].copy(),
+                          "lost_tick": st.lost_tick[r].copy()}
         recs.append(rec)
     return recs

@@ -72,6 +72,19 @@ def widest_interval(st, r, i, n_areas):
 
 
 @step
+def dissemination_time(st, r, i, kp):
+    """t_diss = max(1, ceil(min(c_diss / (w / time_scale + diss_offset), t_diss_max))), w the
+    widest interval (diss_width max) or the opinion's (opinion; the widest when undecided)."""
+    op = st.opinion[r, i]
+    if kp.diss_width == 1 and op >= 0:
+        width = st.hi[r, i, op] - st.lo[r, i, op]
+    else:
+        width = widest_interval(st, r, i, kp.n_areas)
+    return ceil_ticks(min(kp.c_diss / (width / kp.time_scale + kp.diss_offset),
+                          float(kp.t_diss_max)), kp.tick_cap)
+
+
+@step
 def set_opinion(st, r, i, new, n_areas):
     """Set robot i's opinion, keeping the per-opinion counts; True if it changed."""
     old = st.opinion[r, i]

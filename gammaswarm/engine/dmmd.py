@@ -7,9 +7,9 @@ Each returns the robot's next timer key and whether its opinion changed
 
 from .jit import step
 
-from . import nest
-from .belief import (add_to_window, ceil_ticks, opinion_of, refresh_interval, set_opinion,
-                     widest_interval)
+from . import info_gain, nest, sharing, skip
+from .belief import (add_to_window, ceil_ticks, dissemination_time, opinion_of, refresh_interval,
+                     set_opinion)
 from .choice import argmax_random, argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
 from .measuring import INTERARRIVAL, end_visit, start_visit
@@ -36,6 +36,10 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
     """End of Nesting: vote (or warm-up choice) for the area to visit."""
     K = kp.n_areas
     rng = st.rng[r]
+    if kp.skip_margin > 0.0 and skip.skips(st.opinion, st.own_samples, st.lo, st.hi, r, i, K,
+                                           kp.warmup_samples, kp.skip_margin):
+        out.risk_out[r, 1] += 1  # skipped visits; the stay goes on for another t_diss (skip.py)
+        return make_key(t + dissemination_time(st, r, i, kp), NESTING, i, kp.robot_bits), False
     nest.leave(st, r, i, t, kp, tally)
     warm = False
     for k in range(K):
@@ -58,7 +62,13 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         total = 0
         for k in range(K):
             total += tally[k]
-        if total == 0:
+        target = -1
+        if kp.target_rule == info_gain.INFO_GAIN:
+            target = info_gain.choose(st.a, st.b, st.hi, st.opinion, tally, r, i, K, kp.obs_factor,
+                                      kp.tick_cap, st.scratch_f, st.rng)
+        if target >= 0:
+            pass
+        elif total == 0:
             target = randint(rng, K)
         else:
             target = argmax_random(tally, K, rng)
@@ -108,17 +118,19 @@ def enter_nest(st, out, r, i, t, kp, tab):
     """End of Returning: share beliefs (dmmd_sharing), then disseminate for t_diss."""
     K = kp.n_areas
     changed = False
-    if kp.sharing and nest.share(st, r, i, kp):
-        for k in range(K):
-            refresh_interval(st, r, i, k, tab, kp)
-        changed = set_opinion(st, r, i, opinion_of(st, r, i, K), K)
+    if kp.sharing:
+        if kp.share_rule == sharing.CONFIDENCE:
+            shared = sharing.share_confidence(st.a, st.b, st.nest_list, st.n_nest, st.in_sums, r, i,
+                                              K, kp.prior_a, kp.share_weight, kp.message_loss,
+                                              st.rng, st.scratch_f)
+        else:
+            shared = nest.share(st, r, i, kp)
+        if shared:
+            for k in range(K):
+                refresh_interval(st, r, i, k, tab, kp)
+            changed = set_opinion(st, r, i, opinion_of(st, r, i, K), K)
     op = st.opinion[r, i]
-    if kp.diss_width == 1 and op >= 0:
-        width = st.hi[r, i, op] - st.lo[r, i, op]
-    else:
-        width = widest_interval(st, r, i, K)
-    t_diss = ceil_ticks(min(kp.c_diss / (width / kp.time_scale + kp.diss_offset),
-                            float(kp.t_diss_max)), kp.tick_cap)
+    t_diss = dissemination_time(st, r, i, kp)
     out.sum_t_diss[r] += t_diss
     out.n_t_diss[r] += 1
     st.phase[r, i] = NESTING

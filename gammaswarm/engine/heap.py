@@ -63,3 +63,10 @@ def build(h):
     """Turn an arbitrary array of keys into a heap (Floyd's method)."""
     for start in range(h.shape[0] // 2 - 1, -1, -1):
         _sift_down(h, start, h[start])
+
+
+@leaf
+def increase_key(h, i, key):
+    """Raise the key at slot i to ``key`` (>= the old one) and restore the heap (failures.py:
+    a destroyed robot's timer is pushed past every tick)."""
+    _sift_down(h, i, key)

@@ -9,7 +9,7 @@ random stream and its own slice of every buffer.
 
 from .jit import loop, step
 
-from . import baseline, dmmd, events
+from . import baseline, dmmd, events, failures
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
 from .heap import build as build_heap
 from .measuring import deliver_event
@@ -58,6 +58,7 @@ def run_rep(r, kp, tab, st, out):
     changed = False
     reason = TIMEOUT
     end = kp.max_ticks
+    tb = failures.next_breakdown(st, r)
     while True:
         key = h[0]
         t = key_tick(key, B)
@@ -65,9 +66,13 @@ def run_rep(r, kp, tab, st, out):
         is_event = te < t
         if is_event:
             t = te
+        is_loss = tb <= t  # a tick's breakdowns come before its timers and events
+        if is_loss:
+            t = tb
+            is_event = False
         if t > t_cur:
             if changed:
-                if st.cnt[r, K] == 0 and out.all_decided_tick[r] < 0:
+                if st.cnt[r, K] == 0 and st.risk_n[r, 0] > 0 and out.all_decided_tick[r] < 0:
                     out.all_decided_tick[r] = t_cur
                 code = terminated(st, r, kp)
                 if code >= 0:
@@ -81,12 +86,16 @@ def run_rep(r, kp, tab, st, out):
         while next_row <= t:
             write_row(st, out, r, next_row, K)
             next_row += rec
-        if st.n_pending[r] > 0 and (is_event or t > st.pending_tick[r]
+        if st.n_pending[r] > 0 and (is_event or is_loss or t > st.pending_tick[r]
                                     or key_phase(key, B) != RETURNING):
             flush_pending(st, r, K)
         if is_event:
             deliver_event(st, out, r, ke, t, kp)
             events.advance(st, r, ke, kp)
+        if is_loss or (is_event and kp.damage_prob > 0.0):  # failures.py
+            changed |= failures.lose(st, out, r, t, -1 if is_loss else ke, kp)
+            tb = failures.next_breakdown(st, r)
+        if is_event or is_loss:
             continue
         i = key_robot(key, B)
         new_key, ch = _transition(st, out, r, i, key_phase(key, B), t, kp, tab, tally)

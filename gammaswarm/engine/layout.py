@@ -13,12 +13,15 @@ from collections import namedtuple
 import numpy as np
 
 from ..params import ConfigError, Params
+from . import info_gain, sharing
 
 CONTROLLERS = {"baseline": 0, "dmmd": 1}
 ESTIMATORS = {"interarrival": 0, "exposure": 1}
 TERMINATIONS = {"consensus": 0, "opinion": 1, "none": 2}
 DISS_WIDTHS = {"max": 0, "opinion": 1}
 EVENT_PROCESSES = {"poisson": 0}
+SHARE_RULES = {"mean": sharing.MEAN, "confidence": sharing.CONFIDENCE}
+TARGET_RULES = {"vote": info_gain.VOTE, "info_gain": info_gain.INFO_GAIN}
 
 KernelParams = namedtuple("KernelParams", [
     "controller",      # CONTROLLERS
@@ -41,6 +44,12 @@ KernelParams = namedtuple("KernelParams", [
     "max_stay",        # longest possible nest stay (bounds the duplicate-ballot scan)
     "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
     "rec_samples",     # bool
+    # robots at risk and the proposed rules (failures.py, sharing.py, info_gain.py, skip.py)
+    "damage_prob",     # per robot and real event exposed to
+    "share_rule",      # SHARE_RULES
+    "target_rule",     # TARGET_RULES
+    "skip_margin",     # 0: never skip
+    "never_tick",      # timer tick of a destroyed robot (past every tick simulated)
 ])
 
 State = namedtuple("State", [
@@ -83,7 +92,15 @@ State = namedtuple("State", [
     "cnt",          # int64 [R, K+1] robots per opinion (last: undecided)
     "rng",          # uint64 [R, 4]
     "scratch_i",    # int64 [R, K] vote tally
-    "scratch_f",    # float64 [R, 2, K] shared-belief accumulators
+    "scratch_f",    # float64 [R, 3, K] shared-belief accumulators
+    # robots at risk (failures.py)
+    # (few fields: every field of State is carried by every inlined sub-step, and adds to
+    # the run loop's compile time)
+    "lost_tick",    # int64 [R, N] tick a robot was destroyed, -1 while it lives
+    "risk_rng",     # uint64 [R, 4] the risk stream's DAMAGE draws (seeding.risk_states)
+    "fail",         # int64 [R, 2, N] breakdowns sorted by (tick, robot): ticks [0], robots [1]
+    "risk_n",       # int64 [R, 3] robots alive (ALIVE), breakdowns before max_ticks (N_FAIL),
+                    #   index of the next one (NEXT_FAIL)
 ])
 
 Output = namedtuple("Output", [
@@ -92,6 +109,8 @@ Output = namedtuple("Output", [
     "samples_area",                  # [R, K]
     "ts_tick", "ts_counts", "ts_events", "ts_len",  # [R, T], [R, T, K+1], [R, T], [R]
     "s_robot", "s_area", "s_tick", "s_x", "s_from", "s_len",  # [R, S] ..., [R]
+    "risk_out",                      # [R, 2] first tick a robot was lost (-1: none), skipped visits
+    "ts_lost",                       # [R, T] robots lost by each timeseries row
 ])
 
 
@@ -120,12 +139,19 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
         base_balance=p.base_balance, base_min_visits=p.base_min_visits, base_window=p.base_window,
         base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
         termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
-        record_every=p.record_every, max_stay=max_stay, tick_cap=tick_cap,
+        record_every=p.record_every, tick_cap=tick_cap,
+        # a skipping robot's stay has no bound, so the duplicate-ballot scan always runs
+        max_stay=tick_cap if p.skip_margin > 0 else max_stay,
         rec_samples=bool(rec_samples),
+        damage_prob=float(p.damage_prob), share_rule=SHARE_RULES[p.share_rule],
+        target_rule=TARGET_RULES[p.target_rule], skip_margin=float(p.skip_margin),
+        never_tick=2 * tick_cap,
     )
 
 
-def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
+def allocate_state(p: Params, reps: int, rng_states: np.ndarray, risk) -> State:
+    """``risk``: (risk_rng [R, 4], fail_tick [R, N], fail_robot [R, N], fail_n [R]) from
+    ``seeding.risk_states`` and ``failures.breakdown_schedule``."""
     R, N, K = reps, p.n_robots, p.n_areas
     W = max(p.ci_window, 1)
     Wb = p.base_window
@@ -151,7 +177,12 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
         occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
         pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
-        scratch_i=z(R, K), scratch_f=z(R, 2, K, dtype=f64),
+        scratch_i=z(R, K), scratch_f=z(R, 3, K, dtype=f64),
+        lost_tick=np.full((R, N), -1, i64),
+        risk_rng=np.array(risk[0], dtype=np.uint64, order="C", copy=True),
+        fail=np.ascontiguousarray(np.stack([risk[1], risk[2]], axis=1), dtype=i64),
+        risk_n=np.ascontiguousarray(np.stack([np.full(R, N, i64), np.asarray(risk[3], i64), z(R)],
+                                             axis=1)),
     )
 
 
@@ -173,6 +204,8 @@ def allocate_output(p: Params, reps: int, sample_capacity: int) -> Output:
         ts_events=np.zeros((R, T), i64), ts_len=np.zeros(R, i64),
         s_robot=np.zeros((R, S), i64), s_area=np.zeros((R, S), i64), s_tick=np.zeros((R, S), i64),
         s_x=np.zeros((R, S), f64), s_from=np.zeros((R, S), np.bool_), s_len=np.zeros(R, i64),
+        risk_out=np.stack([np.full(R, -1, i64), np.zeros(R, i64)], axis=1),
+        ts_lost=np.zeros((R, T), i64),
     )
 
 

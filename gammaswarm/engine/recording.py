@@ -2,7 +2,7 @@
 
 from .jit import step
 
-CONSENSUS, OPINION, TIMEOUT = 0, 1, 2
+CONSENSUS, OPINION, TIMEOUT, EXTINCT = 0, 1, 2, 3  # result.REASONS
 
 
 @step
@@ -15,6 +15,7 @@ def write_row(st, out, r, tick, n_areas):
     for k in range(n_areas + 1):
         out.ts_counts[r, n, k] = st.cnt[r, k]
     out.ts_events[r, n] = out.events_observed[r]
+    out.ts_lost[r, n] = st.heap.shape[1] - st.risk_n[r, 0]  # robots lost so far (failures.py)
     out.ts_len[r] = n + 1
 
 
@@ -22,9 +23,12 @@ def write_row(st, out, r, tick, n_areas):
 def terminated(st, r, kp):
     """Reason code if the run stops now (checked at the end of a tick), else -1."""
     K = kp.n_areas
+    alive = st.risk_n[r, 0]  # failures.ALIVE
+    if alive == 0:
+        return EXTINCT
     if kp.termination == 0:
         for k in range(K):
-            if st.cnt[r, k] == kp.n_robots:
+            if st.cnt[r, k] == alive:  # every survivor (failures.py)
                 return CONSENSUS
     elif kp.termination == 1:
         if st.cnt[r, K] == 0:

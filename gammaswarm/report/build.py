@@ -42,7 +42,7 @@ class Setting:
 @dataclass
 class Figure:
     file: str
-    kind: str      # "interarrival", "events", "accuracy_time", "accuracy_over_time"
+    kind: str      # "interarrival", "events", "accuracy_time", "accuracy_over_time", "scorecard"
     title: str
     caption: str
     setting: Setting | None = None
@@ -62,6 +62,7 @@ class Report:
     tables: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     sections_skipped: dict[str, str] = field(default_factory=dict)
+    scorecard: pd.DataFrame | None = None
 
     @property
     def files(self) -> list[str]:
@@ -207,6 +208,7 @@ def make_report(dataset: str | Path | ga.Dataset, out: str | Path | None = None,
     _events_section(rep, w, algorithms)
     _accuracy_time_section(rep, w, algorithms)
     _accuracy_over_time_section(rep, w, keys, algorithms, inset_ticks)
+    _scorecard_section(rep, w, algorithms)
 
     w.text(md.render(rep), "report.md")
     index = {
@@ -215,6 +217,8 @@ def make_report(dataset: str | Path | ga.Dataset, out: str | Path | None = None,
         "summary": json.loads(summary.to_json(orient="records")),
         "interarrival": (json.loads(rep.interarrival.to_json(orient="records"))
                          if rep.interarrival is not None else None),
+        "scorecard": (json.loads(rep.scorecard.to_json(orient="records"))
+                      if rep.scorecard is not None else None),
     }
     w.text(json.dumps(index, indent=2) + "\n", "report.json")
     return rep
@@ -389,6 +393,30 @@ def _accuracy_over_time_section(rep: Report, w: _Writer, keys: list[str], algori
         if pooled:
             caption += f" Runs of all values of {', '.join(pooled)} are pooled."
         rep.figures.append(Figure(name, "accuracy_over_time", f"Fig. 3c: {s.label}", caption, s))
+
+
+def _scorecard_section(rep: Report, w: _Writer, algorithms: list[str]) -> None:
+    """Every algorithm against dmmd, scenario by scenario (report/scorecard.py)."""
+    from . import scorecard as sc
+
+    runs = rep.dataset.runs
+    if not sc.applies(runs, rep.keys):
+        return
+    table = ga.scorecard(runs, rep.keys, reference=sc.REFERENCE)
+    rep.scorecard = table
+    rep.tables.append(w.csv(table, "scorecard.csv"))
+    exposure = ga.exposure_column(runs)
+    fig = sc.scorecard_figure(table, algorithms, exposure=exposure)
+    name = w.figure(fig, "fig_scorecard.png")
+    caption = (f"Top: accuracy (mean over runs with survivors), end tick (median), events exposed "
+               f"per run (`{exposure}`, summed over robots; median) and robots lost (mean), per "
+               f"scenario (a design point without its algorithm) and algorithm. Bottom: the paired "
+               f"difference against {sc.REFERENCE}, the mean over the repetitions both ran of "
+               f"(algorithm - {sc.REFERENCE}) paired by `rep`, with its 95% t interval "
+               f"(`gammaswarm.analysis.paired_difference`). Runs share their breakdown times across "
+               f"algorithms by rep; they share the hazard world only where the engine seeds it by "
+               f"(seed, rep).")
+    rep.figures.append(Figure(name, "scorecard", "Scorecard", caption))
 
 
 def _point_label(row: pd.Series, keys: list[str], skip=()) -> str:

@@ -168,6 +168,15 @@ def render(rep: "Report") -> str:
         out.append(f"Skipped: {rep.sections_skipped['accuracy_over_time']}.\n")
     out += _figures_md(rep, "accuracy_over_time")
 
+    if rep.scorecard is not None:
+        from .scorecard import scorecard_table_md
+        out.append("## Scorecard: every algorithm against dmmd\n")
+        out += _figures_md(rep, "scorecard")
+        out.append("Δ: mean paired difference (algorithm − dmmd) over the repetitions both ran, "
+                   "with its 95% t interval; exposed: events exposed per run; extinct: runs with "
+                   "no survivor. The numbers: `scorecard.csv`.\n")
+        out.append(scorecard_table_md(rep.scorecard) + "\n")
+
     consts = _constants(runs, rep.keys)
     if consts:
         out.append("## Parameters shared by all runs\n")

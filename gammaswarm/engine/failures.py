@@ -1,0 +1,106 @@
+"""Robots at risk: damage from hazard events and spontaneous breakdowns (docs/model.md,
+"Robots at risk").
+
+A destroyed robot is gone: it leaves the nest (``nest.leave``: its broadcast stops being
+heard and it leaves the belief sums) or its area's visitor list, the opinion counts and
+the survivors count; its timer is pushed past every tick, so it never fires again. Robots
+that heard it before it was destroyed keep its ballot (a message already received).
+
+Randomness comes from the repetition's risk stream (``gammaswarm/seeding.py``), never from
+the robots' stream: breakdown times are drawn up front in plain NumPy
+(:func:`breakdown_schedule`), damage draws in the kernel from the ``risk_rng`` xoshiro
+state. With both parameters 0 nothing here runs and nothing is drawn.
+"""
+
+import numpy as np
+
+from ..seeding import BREAKDOWNS, risk_generator
+from . import nest
+from .events import NO_EVENT
+from .heap import MEASURING, NESTING, increase_key, key_robot, make_key
+from .jit import step
+from .measuring import end_visit
+from .rng import uniform
+
+LOST = 4  # st.phase of a destroyed robot (no timer key carries it)
+ALIVE, N_FAIL, NEXT_FAIL = 0, 1, 2  # columns of st.risk_n
+FIRST_LOSS, SKIPS = 0, 1            # columns of out.risk_out
+
+
+def breakdown_schedule(p, seed: int, first_rep: int, reps: int):
+    """Breakdowns of each repetition: ticks [R, N] and robots [R, N] sorted by (tick,
+    robot), and how many fall before ``max_ticks`` [R]. Robot i breaks down at real time
+    tau_i ~ Exp(failure_rate), in tick floor(tau_i), drawn from the BREAKDOWNS part of
+    the risk stream of (seed, rep): the same for every design point."""
+    R, N = reps, p.n_robots
+    ticks = np.full((R, N), NO_EVENT, dtype=np.int64)
+    robots = np.zeros((R, N), dtype=np.int64)
+    n = np.zeros(R, dtype=np.int64)
+    if p.failure_rate > 0:
+        for j in range(R):
+            tau = risk_generator(seed, first_rep + j, BREAKDOWNS).exponential(1.0 / p.failure_rate, N)
+            ids = np.flatnonzero(tau < p.max_ticks)
+            tk = np.floor(tau[ids]).astype(np.int64)
+            order = np.lexsort((ids, tk))
+            m = len(order)
+            ticks[j, :m] = tk[order]
+            robots[j, :m] = ids[order]
+            n[j] = m
+    return ticks, robots, n
+
+
+@step
+def next_breakdown(st, r):
+    """Tick of the next pending breakdown of repetition r (NO_EVENT if none)."""
+    j = st.risk_n[r, NEXT_FAIL]
+    if j < st.risk_n[r, N_FAIL]:
+        return st.fail[r, 0, j]
+    return NO_EVENT
+
+
+@step
+def destroy(st, out, r, i, t, kp):
+    """Robot i is destroyed at tick t."""
+    ph = st.phase[r, i]
+    if ph == NESTING and kp.controller == 1:
+        nest.leave(st, r, i, t, kp, st.scratch_i[r])
+    elif ph == MEASURING:
+        end_visit(st, r, i, st.target[r, i])
+    st.phase[r, i] = LOST
+    op = st.opinion[r, i]
+    st.cnt[r, op if op >= 0 else kp.n_areas] -= 1
+    st.risk_n[r, ALIVE] -= 1
+    st.lost_tick[r, i] = t
+    if out.risk_out[r, FIRST_LOSS] < 0:
+        out.risk_out[r, FIRST_LOSS] = t
+    h = st.heap[r]
+    for s in range(h.shape[0]):
+        if key_robot(h[s], kp.robot_bits) == i:
+            increase_key(h, s, make_key(kp.never_tick, NESTING, i, kp.robot_bits))
+            break
+
+
+@step
+def lose(st, out, r, t, k, kp):
+    """Losses at tick t. k = -1: the next scheduled breakdown (its robot is destroyed
+    unless damage already did). k >= 0: a real event in area k has just been booked by
+    measuring.deliver_event, and each robot measuring there is destroyed with
+    probability damage_prob, on its own draw. Returns True if a robot was lost.
+
+    One entry point, so that the run loop inlines the removal code once."""
+    lost = False
+    m = 0 if k < 0 else st.n_meas[r, k] - 1
+    while m >= 0:  # backwards: a swap-remove only moves robots already drawn for
+        if k < 0:
+            j = st.risk_n[r, NEXT_FAIL]
+            st.risk_n[r, NEXT_FAIL] = j + 1
+            i = st.fail[r, 1, j]
+            hit = st.lost_tick[r, i] < 0
+        else:
+            i = st.meas_list[r, k, m]
+            hit = uniform(st.risk_rng[r]) < kp.damage_prob
+        if hit:
+            destroy(st, out, r, i, t, kp)
+            lost = True
+        m -= 1
+    return lost
