@@ -470,13 +470,15 @@ def run_rep(p: Params, rng: np.random.Generator, *, samples: bool = False, robot
                 if loss > 0.0:
                     ballots = [o for o in ballots if rnd.uniform() >= loss]
                 tally = [ballots.count(k) + (r.opinion == k) for k in range(K)]
+                gain = None   # target_rule = info_gain: an undecided robot or a tied vote
                 if p.target_rule == "info_gain" and (r.opinion < 0 or tally.count(max(tally)) > 1):
                     a, b = r.ab()
-                    r.target = info_gain_target(a, b, intervals(r)[1], p.obs_factor, rnd.choice)
-                else:
-                    r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
-                    if p.vote_adopt and ballots:
-                        set_opinion(r, r.target)
+                    gain = info_gain_target(a, b, intervals(r)[1], p.obs_factor, rnd.choice)
+                r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
+                if p.vote_adopt and ballots:
+                    set_opinion(r, r.target)     # the vote's winner, whatever the target
+                if gain is not None:
+                    r.target = gain
         r.heard = {}
         put(r, LEAVING, t, travel)
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Regenerate the scorecard of docs/extensions.md ("Robots at risk"): the sweep, its report
-# (table and figure), and the numbers the text quotes.
+# Regenerate the scorecard of docs/extensions.md ("Robots at risk"): the sweeps
+# (sweeps/scorecard.toml, sweeps/skip_margin.toml), the report (table and figure) and the
+# numbers the text quotes.
 #
 #   bash sweeps/scorecard.sh            # from the repository root
 #   FRESH=1 bash sweeps/scorecard.sh    # delete results/scorecard first (after a code change)
@@ -14,15 +15,17 @@ GS=${GAMMASWARM:-gammaswarm}
 PY=${PYTHON:-python}
 DPI=${DPI:-90}
 
-if [ "${FRESH:-0}" = 1 ]; then rm -rf results/scorecard; fi
 mkdir -p results
-start=$(date +%s)
-"$GS" sweep sweeps/scorecard.toml --out results/scorecard --quiet > results/scorecard.log 2>&1 \
-    || { cat results/scorecard.log; exit 1; }
-echo "sweep scorecard: $(( $(date +%s) - start )) s"
+for name in scorecard skip_margin; do
+    if [ "${FRESH:-0}" = 1 ]; then rm -rf "results/$name"; fi
+    start=$(date +%s)
+    "$GS" sweep "sweeps/$name.toml" --out "results/$name" --quiet > "results/$name.log" 2>&1 \
+        || { cat "results/$name.log"; exit 1; }
+    echo "sweep $name: $(( $(date +%s) - start )) s"
+done
 "$GS" report results/scorecard --dpi "$DPI" --out results/scorecard/report --quiet
 mkdir -p docs/figures/scorecard
 cp results/scorecard/report/fig_scorecard.png results/scorecard/report/scorecard.csv docs/figures/scorecard/
-"$PY" sweeps/scorecard_numbers.py results/scorecard > results/scorecard_numbers.md
+"$PY" sweeps/scorecard_numbers.py results/scorecard results/skip_margin > results/scorecard_numbers.md
 cp results/scorecard_numbers.md docs/figures/scorecard/numbers.md
 echo "numbers: results/scorecard_numbers.md (copied to docs/figures/scorecard/numbers.md)"

@@ -40,11 +40,12 @@ def expected_columns(K: int) -> dict[str, list[str]]:
     return {
         "runs": ids + ["seed"] + params + ["end_tick", "reason", "accuracy", "frac_undecided"]
         + per_k("frac") + ["events_observed"] + per_k("visits") + per_k("samples")
-        + ["all_decided_tick", "mean_t_obs", "mean_t_diss"],
-        "timeseries": ids + ["tick", "n_undecided"] + per_k("n") + ["events"],
+        + ["all_decided_tick", "mean_t_obs", "mean_t_diss", "robots_lost", "first_loss_tick",
+           "visits_skipped"],
+        "timeseries": ids + ["tick", "n_undecided"] + per_k("n") + ["events", "n_lost"],
         "samples": ids + ["robot", "area", "tick", "x", "from_arrival"],
         "robots": ids + ["robot", "opinion"] + [f"{n}_{k}" for n in ("a", "b", "events", "visits")
-                                                for k in range(K)],
+                                                for k in range(K)] + ["lost_tick"],
     }
 
 
@@ -67,12 +68,17 @@ def check_result(res, p, engine: str):
     assert runs.reason.isin(REASONS).all()
     assert (runs.end_tick >= 0).all() and (runs.end_tick <= p.max_ticks).all()
     assert ((runs.reason == "timeout") == (runs.end_tick == p.max_ticks)).all()
-    fr = runs[[f"frac_{k}" for k in range(K)] + ["frac_undecided"]]
+    alive = runs.reason != "extinct"   # fractions are of the survivors (NaN: none)
+    assert ((runs.robots_lost == N) == ~alive).all() and (runs.robots_lost.between(0, N)).all()
+    fr = runs.loc[alive, [f"frac_{k}" for k in range(K)] + ["frac_undecided"]]
     assert ((fr >= 0) & (fr <= 1)).all().all() and np.allclose(fr.sum(axis=1), 1)
-    assert np.allclose(runs.accuracy, runs[f"frac_{p.correct_area}"])
+    assert runs.loc[~alive, "accuracy"].isna().all()
+    assert np.allclose(runs.accuracy, runs[f"frac_{p.correct_area}"], equal_nan=True)
+    assert str(runs.first_loss_tick.dtype) == "Int64"
+    assert ((runs.robots_lost > 0) == runs.first_loss_tick.notna()).all()
     assert (runs.events_observed == runs[[f"samples_{k}" for k in range(K)]].sum(axis=1)).all()
     assert (runs[[f"visits_{k}" for k in range(K)]] >= 0).all().all()
-    assert (runs[[f"visits_{k}" for k in range(K)]].sum(axis=1) > 0).all()
+    assert ((runs[[f"visits_{k}" for k in range(K)]].sum(axis=1) > 0) | (runs.robots_lost > 0)).all()
     assert str(runs.all_decided_tick.dtype) == "Int64"
     dec = runs.all_decided_tick.dropna()
     assert (dec <= runs.end_tick[dec.index]).all()
@@ -80,13 +86,14 @@ def check_result(res, p, engine: str):
     if get_algorithm(p.algorithm).controller == "baseline":
         assert runs.mean_t_diss.isna().all()
     else:
-        assert (runs.mean_t_diss >= 1).all() and (runs.mean_t_diss <= p.t_diss_max).all()
+        td = runs.mean_t_diss[runs.mean_t_diss.notna() | (runs.robots_lost == 0)]  # all lost first: NaN
+        assert (td >= 1).all() and (td <= p.t_diss_max).all()
     for c in ("end_tick", "events_observed", "point", "rep"):
         assert pd.api.types.is_integer_dtype(runs[c]), c
     # timeseries
     for rep, g in ts.groupby("rep"):
         assert g.tick.iloc[0] == 0 and g.tick.iloc[-1] == runs.end_tick[rep]
-        assert (g[[f"n_{k}" for k in range(K)] + ["n_undecided"]].sum(axis=1) == N).all()
+        assert (g[[f"n_{k}" for k in range(K)] + ["n_undecided", "n_lost"]].sum(axis=1) == N).all()
         assert g.events.iloc[-1] == runs.events_observed[rep]
     # samples
     assert len(s) == runs.events_observed.sum()
@@ -106,8 +113,11 @@ def check_result(res, p, engine: str):
 @pytest.mark.parametrize("K", [2, 3])
 @pytest.mark.parametrize("algorithm", sorted(ALGORITHMS))
 @pytest.mark.parametrize("engine", ["fast", "reference"])
-def test_algorithm_contract(engine, algorithm, K):
+@pytest.mark.parametrize("risk", [False, True], ids=["safe", "risk"])
+def test_algorithm_contract(engine, algorithm, K, risk):
     p = small_params(algorithm, K)
+    if risk:  # robots at risk: damage and breakdowns, most runs lose robots, some all
+        p = p.replace(damage_prob=0.02, failure_rate=1e-4)
     res = gs.simulate(p, reps=REPS, seed=1, engine=engine, samples=True, robots=True)
     check_result(res, p, engine)
 

@@ -179,11 +179,11 @@ def test_engine_bookkeeping_after_losses():
         kp = kernel_params(p, rec_samples=False)
         R = 16
         risk = (risk_states(1, 0, R), *breakdown_schedule(p, 1, 0, R))
-        st, out = _run(p, kp, R, rep_states(1, 0, 0, R), risk, 0, threads=1)
-        assert (st.risk_n[:, 0] < p.n_robots).mean() > 0.5
+        st, out, rk = _run(p, kp, R, rep_states(1, 0, 0, R), risk, 0, threads=1)
+        assert (rk.n[:, 0] < p.n_robots).mean() > 0.5
         for r in range(R):
-            dead = st.lost_tick[r] >= 0
-            assert st.risk_n[r, 0] == (~dead).sum() and (st.phase[r][dead] == LOST).all()
+            dead = rk.lost_tick[r] >= 0
+            assert rk.n[r, 0] == (~dead).sum() and (st.phase[r][dead] == LOST).all()
             nesting = np.flatnonzero((st.phase[r] == 0) & ~dead)
             assert sorted(st.nest_list[r, :st.n_nest[r]]) == sorted(nesting)
             for k in range(p.n_areas):
@@ -199,7 +199,7 @@ def test_engine_bookkeeping_after_losses():
             assert sorted(robots) == list(range(p.n_robots))
             assert (ticks[dead[robots]] == kp.never_tick).all()
             assert (ticks[~dead[robots]] < kp.never_tick).all()
-            assert st.cnt[r].sum() == st.risk_n[r, 0]
+            assert st.cnt[r].sum() == rk.n[r, 0]
 
 
 # --------------------------------------------------------------------------- registry

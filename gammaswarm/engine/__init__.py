@@ -22,7 +22,7 @@ from ..result import RepRecord
 from ..seeding import rep_states, risk_states
 from ..system import usable_cores
 from .failures import breakdown_schedule
-from .layout import allocate_output, allocate_state, kernel_params, sample_capacity_guess
+from .layout import allocate_output, allocate_risk, allocate_state, kernel_params, sample_capacity_guess
 from .quantile import tables
 
 __all__ = ["run_batch"]
@@ -81,8 +81,9 @@ def default_threads() -> int:
 
 def _run(p: Params, kp, reps: int, states: np.ndarray, risk: tuple, capacity: int,
          threads: int | None = None):
-    st = allocate_state(p, reps, states, risk)
+    st = allocate_state(p, reps, states)
     out = allocate_output(p, reps, capacity)
+    rk = allocate_risk(p, reps, risk)
     from .kernel import run_reps
 
     tab = tables(p.ci_level)
@@ -90,12 +91,12 @@ def _run(p: Params, kp, reps: int, states: np.ndarray, risk: tuple, capacity: in
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
     if threads == 1:
-        run_reps(kp, tab, st, out, blocks[0])
+        run_reps(kp, tab, st, out, rk, blocks[0])
     else:
         with ThreadPoolExecutor(threads) as pool:
-            for f in [pool.submit(run_reps, kp, tab, st, out, b) for b in blocks]:
+            for f in [pool.submit(run_reps, kp, tab, st, out, rk, b) for b in blocks]:
                 f.result()
-    return st, out
+    return st, out, rk
 
 
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
@@ -106,11 +107,11 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
             *breakdown_schedule(p, seed, first_rep, reps))
     capacity = sample_capacity_guess(p) if samples else 0
-    st, out = _run(p, kp, reps, states, risk, capacity)
+    st, out, rk = _run(p, kp, reps, states, risk, capacity)
     if samples:
         over = np.flatnonzero(out.s_len > capacity)
         if over.size:  # rerun those repetitions from their seeds with enough room
-            _, out2 = _run(p, kp, over.size, states[over], tuple(a[over] for a in risk),
+            _, out2, _ = _run(p, kp, over.size, states[over], tuple(a[over] for a in risk),
                            int(out.s_len[over].max()))
             extra = {j: (out2, m) for m, j in enumerate(over)}
         else:
@@ -127,8 +128,8 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             sum_t_diss=float(out.sum_t_diss[r]), n_t_diss=int(out.n_t_diss[r]),
             ts_tick=out.ts_tick[r, :n].copy(), ts_counts=out.ts_counts[r, :n].copy(),
             ts_events=out.ts_events[r, :n].copy(),
-            n_lost=p.n_robots - int(st.risk_n[r, 0]), first_loss_tick=int(out.risk_out[r, 0]),
-            skipped_visits=int(out.risk_out[r, 1]), ts_lost=out.ts_lost[r, :n].copy(),
+            n_lost=p.n_robots - int(rk.n[r, 0]), first_loss_tick=int(rk.out[r, 0]),
+            skipped_visits=int(rk.out[r, 1]), ts_lost=rk.ts_lost[r, :n].copy(),
         )
         rec.n_changes = int(out.n_changes[r])
         if samples:
@@ -140,6 +141,6 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
         if robots:
             rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
                           "events": st.own_samples[r].copy(), "visits": st.visits[r].copy(),
-                          "lost_tick": st.lost_tick[r].copy()}
+                          "lost_tick": rk.lost_tick[r].copy()}
         recs.append(rec)
     return recs

@@ -38,7 +38,7 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
     rng = st.rng[r]
     if kp.skip_margin > 0.0 and skip.skips(st.opinion, st.own_samples, st.lo, st.hi, r, i, K,
                                            kp.warmup_samples, kp.skip_margin):
-        out.risk_out[r, 1] += 1  # skipped visits; the stay goes on for another t_diss (skip.py)
+        # the stay goes on for another t_diss (skip.py; the run loop counts the skip)
         return make_key(t + dissemination_time(st, r, i, kp), NESTING, i, kp.robot_bits), False
     nest.leave(st, r, i, t, kp, tally)
     warm = False
@@ -62,18 +62,18 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         total = 0
         for k in range(K):
             total += tally[k]
-        target = -1
+        gain = -1  # info_gain.py: an undecided robot's, or a tied vote's, target
         if kp.target_rule == info_gain.INFO_GAIN:
-            target = info_gain.choose(st.a, st.b, st.hi, st.opinion, tally, r, i, K, kp.obs_factor,
-                                      kp.tick_cap, st.scratch_f, st.rng)
-        if target >= 0:
-            pass
-        elif total == 0:
+            gain = info_gain.choose(st.a, st.b, st.hi, st.opinion, tally, r, i, K, kp.obs_factor,
+                                    kp.tick_cap, st.scratch_f, st.rng)
+        if total == 0:
             target = randint(rng, K)
         else:
             target = argmax_random(tally, K, rng)
             if kp.vote_adopt:
                 changed = set_opinion(st, r, i, target, K)
+        if gain >= 0:
+            target = gain
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
     return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), changed

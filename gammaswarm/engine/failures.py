@@ -23,8 +23,8 @@ from .measuring import end_visit
 from .rng import uniform
 
 LOST = 4  # st.phase of a destroyed robot (no timer key carries it)
-ALIVE, N_FAIL, NEXT_FAIL = 0, 1, 2  # columns of st.risk_n
-FIRST_LOSS, SKIPS = 0, 1            # columns of out.risk_out
+ALIVE, N_FAIL, NEXT_FAIL = 0, 1, 2  # columns of rk.n (layout.Risk)
+FIRST_LOSS, SKIPS = 0, 1            # columns of rk.out
 
 
 def breakdown_schedule(p, seed: int, first_rep: int, reps: int):
@@ -50,16 +50,16 @@ def breakdown_schedule(p, seed: int, first_rep: int, reps: int):
 
 
 @step
-def next_breakdown(st, r):
+def next_breakdown(rk, r):
     """Tick of the next pending breakdown of repetition r (NO_EVENT if none)."""
-    j = st.risk_n[r, NEXT_FAIL]
-    if j < st.risk_n[r, N_FAIL]:
-        return st.fail[r, 0, j]
+    j = rk.n[r, NEXT_FAIL]
+    if j < rk.n[r, N_FAIL]:
+        return rk.fail[r, 0, j]
     return NO_EVENT
 
 
 @step
-def destroy(st, out, r, i, t, kp):
+def destroy(st, rk, r, i, t, kp):
     """Robot i is destroyed at tick t."""
     ph = st.phase[r, i]
     if ph == NESTING and kp.controller == 1:
@@ -69,10 +69,10 @@ def destroy(st, out, r, i, t, kp):
     st.phase[r, i] = LOST
     op = st.opinion[r, i]
     st.cnt[r, op if op >= 0 else kp.n_areas] -= 1
-    st.risk_n[r, ALIVE] -= 1
-    st.lost_tick[r, i] = t
-    if out.risk_out[r, FIRST_LOSS] < 0:
-        out.risk_out[r, FIRST_LOSS] = t
+    rk.n[r, ALIVE] -= 1
+    rk.lost_tick[r, i] = t
+    if rk.out[r, FIRST_LOSS] < 0:
+        rk.out[r, FIRST_LOSS] = t
     h = st.heap[r]
     for s in range(h.shape[0]):
         if key_robot(h[s], kp.robot_bits) == i:
@@ -81,7 +81,7 @@ def destroy(st, out, r, i, t, kp):
 
 
 @step
-def lose(st, out, r, t, k, kp):
+def lose(st, rk, r, t, k, kp):
     """Losses at tick t. k = -1: the next scheduled breakdown (its robot is destroyed
     unless damage already did). k >= 0: a real event in area k has just been booked by
     measuring.deliver_event, and each robot measuring there is destroyed with
@@ -92,15 +92,15 @@ def lose(st, out, r, t, k, kp):
     m = 0 if k < 0 else st.n_meas[r, k] - 1
     while m >= 0:  # backwards: a swap-remove only moves robots already drawn for
         if k < 0:
-            j = st.risk_n[r, NEXT_FAIL]
-            st.risk_n[r, NEXT_FAIL] = j + 1
-            i = st.fail[r, 1, j]
-            hit = st.lost_tick[r, i] < 0
+            j = rk.n[r, NEXT_FAIL]
+            rk.n[r, NEXT_FAIL] = j + 1
+            i = rk.fail[r, 1, j]
+            hit = rk.lost_tick[r, i] < 0
         else:
             i = st.meas_list[r, k, m]
-            hit = uniform(st.risk_rng[r]) < kp.damage_prob
+            hit = uniform(rk.rng[r]) < kp.damage_prob
         if hit:
-            destroy(st, out, r, i, t, kp)
+            destroy(st, rk, r, i, t, kp)
             lost = True
         m -= 1
     return lost

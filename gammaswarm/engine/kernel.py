@@ -37,7 +37,7 @@ def _transition(st, out, r, i, phase, t, kp, tab, tally):
 
 
 @loop
-def run_rep(r, kp, tab, st, out):
+def run_rep(r, kp, tab, st, out, rk):
     """Simulate repetition r to termination or max_ticks."""
 
     N = kp.n_robots
@@ -58,7 +58,7 @@ def run_rep(r, kp, tab, st, out):
     changed = False
     reason = TIMEOUT
     end = kp.max_ticks
-    tb = failures.next_breakdown(st, r)
+    tb = failures.next_breakdown(rk, r)
     while True:
         key = h[0]
         t = key_tick(key, B)
@@ -72,9 +72,9 @@ def run_rep(r, kp, tab, st, out):
             is_event = False
         if t > t_cur:
             if changed:
-                if st.cnt[r, K] == 0 and st.risk_n[r, 0] > 0 and out.all_decided_tick[r] < 0:
+                if st.cnt[r, K] == 0 and rk.n[r, 0] > 0 and out.all_decided_tick[r] < 0:
                     out.all_decided_tick[r] = t_cur
-                code = terminated(st, r, kp)
+                code = terminated(st, rk, r, kp)
                 if code >= 0:
                     reason = code
                     end = t_cur
@@ -84,7 +84,7 @@ def run_rep(r, kp, tab, st, out):
         if t >= kp.max_ticks:
             break
         while next_row <= t:
-            write_row(st, out, r, next_row, K)
+            write_row(st, out, rk, r, next_row, K)
             next_row += rec
         if st.n_pending[r] > 0 and (is_event or is_loss or t > st.pending_tick[r]
                                     or key_phase(key, B) != RETURNING):
@@ -93,27 +93,30 @@ def run_rep(r, kp, tab, st, out):
             deliver_event(st, out, r, ke, t, kp)
             events.advance(st, r, ke, kp)
         if is_loss or (is_event and kp.damage_prob > 0.0):  # failures.py
-            changed |= failures.lose(st, out, r, t, -1 if is_loss else ke, kp)
-            tb = failures.next_breakdown(st, r)
+            changed |= failures.lose(st, rk, r, t, -1 if is_loss else ke, kp)
+            tb = failures.next_breakdown(rk, r)
         if is_event or is_loss:
             continue
         i = key_robot(key, B)
-        new_key, ch = _transition(st, out, r, i, key_phase(key, B), t, kp, tab, tally)
+        phase = key_phase(key, B)
+        new_key, ch = _transition(st, out, r, i, phase, t, kp, tab, tally)
+        if kp.skip_margin > 0.0 and phase == NESTING and key_phase(new_key, B) == NESTING:
+            rk.out[r, 1] += 1  # a visit skipped (skip.py; failures.SKIPS)
         out.n_changes[r] += 1
         changed |= ch
         replace_top(h, new_key)
     while next_row < end:
-        write_row(st, out, r, next_row, K)
+        write_row(st, out, rk, r, next_row, K)
         next_row += rec
-    write_row(st, out, r, end, K)
+    write_row(st, out, rk, r, end, K)
     out.end_tick[r] = end
     out.reason[r] = reason
 
 
 @loop
-def run_reps(kp, tab, st, out, todo):
+def run_reps(kp, tab, st, out, rk, todo):
     """Run the repetitions listed in ``todo`` (indices into the batch), one after another.
     It releases the GIL: ``gammaswarm.engine.run_batch`` runs blocks of repetitions in
     threads."""
     for j in range(todo.shape[0]):
-        run_rep(todo[j], kp, tab, st, out)
+        run_rep(todo[j], kp, tab, st, out, rk)

@@ -93,14 +93,20 @@ State = namedtuple("State", [
     "rng",          # uint64 [R, 4]
     "scratch_i",    # int64 [R, K] vote tally
     "scratch_f",    # float64 [R, 3, K] shared-belief accumulators
-    # robots at risk (failures.py)
-    # (few fields: every field of State is carried by every inlined sub-step, and adds to
-    # the run loop's compile time)
+])
+
+# Robots at risk (failures.py): state and outputs in a tuple of their own, passed only to
+# the few sub-steps that need it. Every field of State or Output is carried by every
+# inlined sub-step and adds to the run loop's compile time (7 more fields: +14%).
+Risk = namedtuple("Risk", [
     "lost_tick",    # int64 [R, N] tick a robot was destroyed, -1 while it lives
-    "risk_rng",     # uint64 [R, 4] the risk stream's DAMAGE draws (seeding.risk_states)
+    "rng",          # uint64 [R, 4] the risk stream's DAMAGE draws (seeding.risk_states)
     "fail",         # int64 [R, 2, N] breakdowns sorted by (tick, robot): ticks [0], robots [1]
-    "risk_n",       # int64 [R, 3] robots alive (ALIVE), breakdowns before max_ticks (N_FAIL),
+    "n",            # int64 [R, 3] robots alive (ALIVE), breakdowns before max_ticks (N_FAIL),
                     #   index of the next one (NEXT_FAIL)
+    "out",          # int64 [R, 2] first tick a robot was lost (FIRST_LOSS; -1: none), visits
+                    #   skipped (SKIPS)
+    "ts_lost",      # int64 [R, T] robots lost by each timeseries row
 ])
 
 Output = namedtuple("Output", [
@@ -109,8 +115,6 @@ Output = namedtuple("Output", [
     "samples_area",                  # [R, K]
     "ts_tick", "ts_counts", "ts_events", "ts_len",  # [R, T], [R, T, K+1], [R, T], [R]
     "s_robot", "s_area", "s_tick", "s_x", "s_from", "s_len",  # [R, S] ..., [R]
-    "risk_out",                      # [R, 2] first tick a robot was lost (-1: none), skipped visits
-    "ts_lost",                       # [R, T] robots lost by each timeseries row
 ])
 
 
@@ -149,9 +153,7 @@ def kernel_params(p: Params, rec_samples: bool) -> KernelParams:
     )
 
 
-def allocate_state(p: Params, reps: int, rng_states: np.ndarray, risk) -> State:
-    """``risk``: (risk_rng [R, 4], fail_tick [R, N], fail_robot [R, N], fail_n [R]) from
-    ``seeding.risk_states`` and ``failures.breakdown_schedule``."""
+def allocate_state(p: Params, reps: int, rng_states: np.ndarray) -> State:
     R, N, K = reps, p.n_robots, p.n_areas
     W = max(p.ci_window, 1)
     Wb = p.base_window
@@ -178,11 +180,21 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, risk) -> State:
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
         pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
         scratch_i=z(R, K), scratch_f=z(R, 3, K, dtype=f64),
+    )
+
+
+def allocate_risk(p: Params, reps: int, risk) -> Risk:
+    """``risk``: (DAMAGE xoshiro states [R, 4], breakdown ticks [R, N], robots [R, N],
+    counts [R]) from ``seeding.risk_states`` and ``failures.breakdown_schedule``."""
+    R, N, i64 = reps, p.n_robots, np.int64
+    return Risk(
         lost_tick=np.full((R, N), -1, i64),
-        risk_rng=np.array(risk[0], dtype=np.uint64, order="C", copy=True),
+        rng=np.array(risk[0], dtype=np.uint64, order="C", copy=True),
         fail=np.ascontiguousarray(np.stack([risk[1], risk[2]], axis=1), dtype=i64),
-        risk_n=np.ascontiguousarray(np.stack([np.full(R, N, i64), np.asarray(risk[3], i64), z(R)],
-                                             axis=1)),
+        n=np.ascontiguousarray(np.stack([np.full(R, N, i64), np.asarray(risk[3], i64),
+                                         np.zeros(R, i64)], axis=1)),
+        out=np.ascontiguousarray(np.stack([np.full(R, -1, i64), np.zeros(R, i64)], axis=1)),
+        ts_lost=np.zeros((R, timeseries_rows(p)), i64),
     )
 
 
@@ -204,8 +216,6 @@ def allocate_output(p: Params, reps: int, sample_capacity: int) -> Output:
         ts_events=np.zeros((R, T), i64), ts_len=np.zeros(R, i64),
         s_robot=np.zeros((R, S), i64), s_area=np.zeros((R, S), i64), s_tick=np.zeros((R, S), i64),
         s_x=np.zeros((R, S), f64), s_from=np.zeros((R, S), np.bool_), s_len=np.zeros(R, i64),
-        risk_out=np.stack([np.full(R, -1, i64), np.zeros(R, i64)], axis=1),
-        ts_lost=np.zeros((R, T), i64),
     )
 
 

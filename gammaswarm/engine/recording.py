@@ -6,7 +6,7 @@ CONSENSUS, OPINION, TIMEOUT, EXTINCT = 0, 1, 2, 3  # result.REASONS
 
 
 @step
-def write_row(st, out, r, tick, n_areas):
+def write_row(st, out, rk, r, tick, n_areas):
     """Append (or, for the same tick, overwrite) a timeseries row with the current state."""
     n = out.ts_len[r]
     if n > 0 and out.ts_tick[r, n - 1] == tick:
@@ -15,15 +15,15 @@ def write_row(st, out, r, tick, n_areas):
     for k in range(n_areas + 1):
         out.ts_counts[r, n, k] = st.cnt[r, k]
     out.ts_events[r, n] = out.events_observed[r]
-    out.ts_lost[r, n] = st.heap.shape[1] - st.risk_n[r, 0]  # robots lost so far (failures.py)
+    rk.ts_lost[r, n] = st.heap.shape[1] - rk.n[r, 0]  # robots lost so far (failures.py)
     out.ts_len[r] = n + 1
 
 
 @step
-def terminated(st, r, kp):
+def terminated(st, rk, r, kp):
     """Reason code if the run stops now (checked at the end of a tick), else -1."""
     K = kp.n_areas
-    alive = st.risk_n[r, 0]  # failures.ALIVE
+    alive = rk.n[r, 0]  # failures.ALIVE
     if alive == 0:
         return EXTINCT
     if kp.termination == 0:

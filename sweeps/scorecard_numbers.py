@@ -1,0 +1,121 @@
+"""The numbers docs/extensions.md ("Robots at risk") quotes, from the scorecard dataset and
+the skip-margin sweep.
+
+    python sweeps/scorecard_numbers.py results/scorecard [results/skip_margin] > numbers.md
+
+Every difference is ``gammaswarm.analysis.paired_difference``: the mean over the
+repetitions both design points ran of (second - first), paired by ``rep``, with its 95%
+t interval. Run by sweeps/scorecard.sh.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from gammaswarm import analysis as ga
+
+
+def _ci(p: ga.PairedDifference, digits: int = 3, pct_of: float | None = None) -> str:
+    if p.n < 2:
+        return "–"
+    text = f"{p.diff:+.{digits}f} [{p.lo:+.{digits}f}, {p.hi:+.{digits}f}]"
+    if pct_of:
+        text += f" ({100 * p.diff / pct_of:+.0f}%)"
+    return text
+
+
+def _ci_count(p: ga.PairedDifference, pct_of: float | None = None) -> str:
+    if p.n < 2:
+        return "–"
+    text = f"{p.diff:+,.0f} [{p.lo:+,.0f}, {p.hi:+,.0f}]"
+    if pct_of:
+        text += f" ({100 * p.diff / pct_of:+.0f}%)"
+    return text
+
+
+def _table(headers, rows) -> str:
+    out = ["| " + " | ".join(headers) + " |", "|" + "|".join(["---"] * len(headers)) + "|"]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def main(argv: list[str]) -> int:
+    ds = ga.open_dataset(argv[0])
+    runs = ds.runs.copy()
+    keys = ds.design_keys
+    runs["scenario"] = ga.scenario_labels(runs, [k for k in keys if k != "algorithm"]).to_numpy()
+    exposed = ga.exposure_column(runs)
+    scen = list(dict.fromkeys(runs["scenario"]))
+    get = lambda s, a: runs[(runs.scenario == s) & (runs.algorithm == a)]  # noqa: E731
+    wrong = lambda g: int(((g.reason == "consensus") & (g.accuracy == 0)).sum())  # noqa: E731
+    print(f"# Scorecard numbers ({len(runs)} runs, {runs['rep'].nunique()} repetitions per point, "
+          f"exposure column `{exposed}`)\n")
+
+    print("## Confidence-weighted sharing against mean sharing\n")
+    rows = []
+    for s in scen:
+        m, w, d = get(s, "dmmd_sharing"), get(s, "dmmd_sharing_weighted"), get(s, "dmmd")
+        if m.empty or w.empty:
+            continue
+        rows.append([s, f"{d.accuracy.mean():.3f}", f"{m.accuracy.mean():.3f}", f"{w.accuracy.mean():.3f}",
+                     _ci(ga.paired_difference(m, w, "accuracy")),
+                     f"{wrong(d)} / {wrong(m)} / {wrong(w)}",
+                     f"{(m.accuracy == 1).sum()} / {(w.accuracy == 1).sum()}",
+                     f"{m.end_tick.median():,.0f} / {w.end_tick.median():,.0f}",
+                     _ci_count(ga.paired_difference(m, w, "end_tick"), m.end_tick.mean())])
+    print(_table(["scenario", "accuracy dmmd", "accuracy sharing", "accuracy weighted",
+                  "Δ accuracy (weighted − sharing)", "wrong consensus dmmd / sharing / weighted",
+                  "fully correct sharing / weighted", "median end tick sharing / weighted",
+                  "Δ end tick (weighted − sharing)"], rows) + "\n")
+
+    for alg, title in (("dmmd_info_gain", "Information-gain sampling against dmmd"),
+                       ("dmmd_skip", "Confident skipping against dmmd")):
+        print(f"## {title}\n")
+        rows = []
+        for s in scen:
+            d, g = get(s, "dmmd"), get(s, alg)
+            if d.empty or g.empty:
+                continue
+            rows.append([s, f"{d.accuracy.mean():.3f} / {g.accuracy.mean():.3f}",
+                         _ci(ga.paired_difference(d, g, "accuracy")),
+                         f"{d[exposed].median():,.0f} / {g[exposed].median():,.0f}",
+                         _ci_count(ga.paired_difference(d, g, exposed), d[exposed].mean()),
+                         _ci_count(ga.paired_difference(d, g, "end_tick"), d.end_tick.mean()),
+                         f"{g.visits_skipped.mean():,.0f}",
+                         f"{d.robots_lost.mean():.2f} / {g.robots_lost.mean():.2f}",
+                         _ci(ga.paired_difference(d, g, "robots_lost"), 2)])
+        print(_table(["scenario", "accuracy dmmd / rule", "Δ accuracy", "median exposed dmmd / rule",
+                      "Δ exposed (mean)", "Δ end tick (mean)", "visits skipped (mean)",
+                      "lost dmmd / rule", "Δ lost"], rows) + "\n")
+
+    print("## Robots lost per algorithm\n")
+    lossy = [s for s in scen if runs[runs.scenario == s].robots_lost.sum() > 0]
+    rows = []
+    for alg in ga.algorithm_order(runs.algorithm):
+        cells = []
+        for s in lossy:
+            g = get(s, alg)
+            cells.append(f"{g.robots_lost.mean():.1f} ({int((g.reason == 'extinct').sum())} extinct, "
+                         f"accuracy {g.accuracy.mean():.3f}, exposed {g[exposed].median():,.0f})")
+        rows.append([alg, *cells])
+    print(_table(["algorithm", *lossy], rows) + "\n")
+
+    if len(argv) > 1 and Path(argv[1]).exists():
+        sm = ga.open_dataset(argv[1]).runs
+        print("## Skip margin\n")
+        rows = []
+        for (env, margin), g in sm.groupby(["env", "skip_margin"], sort=False):
+            rows.append([env, f"{margin:g}", len(g), f"{g.accuracy.mean():.3f}", int((g.accuracy == 1).sum()),
+                         f"{g.end_tick.median():,.0f}", f"{g[exposed].median():,.0f}",
+                         f"{g.visits_skipped.mean():,.0f}"])
+        print(_table(["env", "skip_margin", "runs", "accuracy", "fully correct", "median end tick",
+                      "median exposed", "visits skipped (mean)"], rows) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    pd.set_option("display.width", 200)
+    sys.exit(main(sys.argv[1:]))
