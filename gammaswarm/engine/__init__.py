@@ -19,9 +19,10 @@ from pathlib import Path
 
 from ..params import Params
 from ..result import RepRecord
-from ..seeding import rep_states, sense_states, world_states
+from ..seeding import rep_states, risk_states, sense_states, world_states
 from ..system import usable_cores
-from .layout import (allocate_output, allocate_state, event_capacity_guess, kernel_params,
+from .failures import breakdown_schedule
+from .layout import (allocate_output, allocate_risk, allocate_state, event_capacity_guess, kernel_params,
                      sample_capacity_guess)
 from .quantile import run_tables
 
@@ -79,19 +80,22 @@ def default_threads() -> int:
     return usable_cores()
 
 
-def _run(p: Params, kp, streams, capacity: int, event_capacity: int, threads: int | None = None):
-    """Run one batch. ``streams`` = (robot [R, 4], world [R, K, 4], sensing [R, 4]) states."""
+def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int,
+         threads: int | None = None):
+    """Run one batch. ``streams`` = (robot [R, 4], world [R, K, 4], sensing [R, 4]) states;
+    ``risk`` = the risk buffers' inputs (damage stream, breakdown schedule)."""
     reps = streams[0].shape[0]
     st = allocate_state(p, reps, *streams)
     out = allocate_output(p, reps, capacity, event_capacity)
+    rk = allocate_risk(p, reps, risk)
     from .kernel import run_reps
 
     tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    run_on_threads(lambda todo: run_reps(kp, tab, st, out, todo), blocks)
-    return st, out
+    run_on_threads(lambda todo: run_reps(kp, tab, st, out, rk, todo), blocks)
+    return st, out, rk
 
 
 def run_on_threads(run, blocks: list, poll_s: float = 0.1) -> None:
@@ -140,16 +144,19 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     kp = kernel_params(p, rec_samples=samples, rec_events=events)
     streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas),
                sense_states(seed, point, first_rep, reps))
+    # the risk stream: seeded by (seed, rep) alone (seeding.py); nothing drawn when off
+    risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
+            *breakdown_schedule(p, seed, first_rep, reps))
     capacity = sample_capacity_guess(p) if samples else 0
     e_capacity = event_capacity_guess(p) if events else 0
-    st, out = _run(p, kp, streams, capacity, e_capacity)
+    st, out, rk = _run(p, kp, streams, risk, capacity, e_capacity)
     # repetitions whose samples or events overflowed the guess are rerun from their seeds
     # with enough room (a repetition's result does not depend on its batch)
     over = np.flatnonzero((out.s_len > capacity) | (out.e_len > e_capacity))
     extra = {}
     if over.size:
-        _, out2 = _run(p, kp, tuple(s[over] for s in streams), max(capacity, int(out.s_len[over].max())),
-                       max(e_capacity, int(out.e_len[over].max())))
+        _, out2, _ = _run(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
+                          max(capacity, int(out.s_len[over].max())), max(e_capacity, int(out.e_len[over].max())))
         extra = {j: (out2, m) for m, j in enumerate(over)}
     recs = []
     for r in range(reps):
@@ -164,6 +171,8 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             sum_t_diss=float(out.sum_t_diss[r]), n_t_diss=int(out.n_t_diss[r]),
             ts_tick=out.ts_tick[r, :n].copy(), ts_counts=out.ts_counts[r, :n].copy(),
             ts_events=out.ts_events[r, :n].copy(),
+            n_lost=p.n_robots - int(rk.n[r, 0]), first_loss_tick=int(rk.out[r, 0]),
+            skipped_visits=int(rk.out[r, 1]), ts_lost=rk.ts_lost[r, :n].copy(),
         )
         rec.n_changes = int(out.n_changes[r])
         o, m = extra.get(r, (out, r))
@@ -178,6 +187,7 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
                           "watchers": o.e_watch[m, :e].copy()}
         if robots:
             rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
-                          "events": st.own_samples[r].copy(), "visits": st.visits[r].copy()}
+                          "events": st.own_samples[r].copy(), "visits": st.visits[r].copy(),
+                          "lost_tick": rk.lost_tick[r].copy()}
         recs.append(rec)
     return recs

@@ -7,9 +7,9 @@ Each returns the robot's next timer key and whether its opinion changed
 
 from .jit import step
 
-from . import nest
+from . import info_gain, nest, sharing, skip
 from .adoption import adopt_vote, after_belief_change
-from .belief import add_to_window, ceil_ticks, refresh_interval, widest_interval
+from .belief import add_to_window, ceil_ticks, dissemination_time, refresh_interval
 from .choice import argmax_random, argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
 from .measuring import end_visit, start_visit
@@ -37,6 +37,10 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
     """End of Nesting: vote (or warm-up choice) for the area to visit."""
     K = kp.n_areas
     rng = st.rng[r]
+    if kp.skip_margin > 0.0 and skip.skips(st.opinion, st.own_samples, st.lo, st.hi, r, i, K,
+                                           kp.warmup_samples, kp.skip_margin):
+        # the stay goes on for another t_diss (skip.py; the run loop counts the skip)
+        return make_key(t + dissemination_time(st, r, i, kp), NESTING, i, kp.robot_bits), False
     nest.leave(st, r, i, t, kp, tally)
     warm = False
     for k in range(K):
@@ -59,6 +63,10 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         own = st.opinion[r, i]
         if own >= 0:
             tally[own] += 1
+        gain = -1  # info_gain.py: an undecided robot's, or a tied vote's, target
+        if kp.target_rule == info_gain.INFO_GAIN:
+            gain = info_gain.choose(st.a, st.b, st.hi, st.opinion, tally, r, i, K, kp.obs_factor,
+                                    kp.tick_cap, st.scratch_f, st.rng)
         if heard == 0 and own < 0:
             target = randint(rng, K)
         else:
@@ -68,6 +76,8 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
             # opinion as a vote's)
             if kp.vote_adopt and heard > 0:
                 changed = adopt_vote(st, r, i, target, kp)
+        if gain >= 0:
+            target = gain
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
     return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), changed
@@ -112,17 +122,19 @@ def enter_nest(st, out, r, i, t, kp, tab):
     """End of Returning: share beliefs (dmmd_sharing), then disseminate for t_diss."""
     K = kp.n_areas
     changed = False
-    if kp.sharing and nest.share(st, r, i, kp):
-        for k in range(K):
-            refresh_interval(st, r, i, k, tab, kp)
-        changed = after_belief_change(st, r, i, kp)
+    if kp.sharing:
+        if kp.share_rule == sharing.CONFIDENCE:
+            shared = sharing.share_confidence(st.a, st.b, st.nest_list, st.n_nest, st.in_sums, r, i,
+                                              K, kp.prior_a, kp.share_weight, kp.message_loss,
+                                              st.rng, st.scratch_f)
+        else:
+            shared = nest.share(st, r, i, kp)
+        if shared:
+            for k in range(K):
+                refresh_interval(st, r, i, k, tab, kp)
+            changed = after_belief_change(st, r, i, kp)
     op = st.opinion[r, i]
-    if kp.diss_width == 1 and op >= 0:
-        width = st.hi[r, i, op] - st.lo[r, i, op]
-    else:
-        width = widest_interval(st, r, i, K)
-    t_diss = ceil_ticks(min(kp.c_diss / (width / kp.time_scale + kp.diss_offset),
-                            float(kp.t_diss_max)), kp.tick_cap)
+    t_diss = dissemination_time(st, r, i, kp)
     out.sum_t_diss[r] += t_diss
     out.n_t_diss[r] += 1
     st.phase[r, i] = NESTING
