@@ -239,9 +239,8 @@ def measure_quantile(cfg: Config) -> dict:
     ``engine/quantile.py`` against the Halley iteration they replace, beside dmmd, in
     one process and on the same compiled kernel: ``tables(level, fine=False)`` flags
     every quintic off, which sends every fractional shape to Halley (the code path
-    before the change). The three batches are timed interleaved (repeat after repeat),
+    before the change; ``engine.run_tables`` is patched). The three batches are timed interleaved (repeat after repeat),
     so a change in the machine's load hits them alike; engine time per state change."""
-    import functools
 
     import gammaswarm.engine as engine
     from gammaswarm import simulate
@@ -252,12 +251,16 @@ def measure_quantile(cfg: Config) -> dict:
     params = {label: make_params(algorithm=alg, env="easy", termination="none", max_ticks=s["ticks"])
               for label, alg, _ in QUANTILE_CASES}
     fine = {label: f for label, _, f in QUANTILE_CASES}
-    original = engine.tables
+    original = engine.run_tables
+
+    def run_tables(fine_flag):  # engine.run_tables with every quintic flagged on or off
+        return lambda ci, sep: np.concatenate([tables(ci, fine=fine_flag), tables(sep, fine=fine_flag)])
+
     times: dict[str, list] = {label: [] for label in params}
     last: dict[str, Any] = {}
     try:
         def run(label, reps, seed):
-            engine.tables = functools.partial(tables, fine=fine[label])
+            engine.run_tables = run_tables(fine[label])
             return simulate(params[label], reps=reps, seed=seed)
 
         for label in params:                      # warm-up (compilation, tables)
@@ -274,7 +277,7 @@ def measure_quantile(cfg: Config) -> dict:
             if spent * (i + 2) / (i + 1) > s["budget_s"]:
                 break
     finally:
-        engine.tables = original
+        engine.run_tables = original
     out = {"reps": s["reps"], "ticks": s["ticks"], "cases": {}}
     for label, res in last.items():
         med = statistics.median(times[label])

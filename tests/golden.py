@@ -7,8 +7,13 @@ engine), a SHA-256 of each table over the columns it had when the file was writt
 extension whose switches are off must leave every one of those columns bit for bit as
 it was (new columns are allowed; they are not hashed).
 
-The file was written at commit 7e520fd (before issue 9). A change that is *meant* to
-change the tables (a new random-stream scheme, say) rewrites it once, on purpose::
+Written at commit 7e520fd (before issue 9), then rewritten once on purpose when the
+hazard world got its own streams (issue 8): the engine entries (``fast:``, ``paper:``) were
+computed by main at 17e4372, before issue 9 was merged, and the merged engine reproduces
+them bit for bit; the twin entries (``reference:``) by the merged twin, which books a
+tick's events one at a time (the samples of a tick with several events now come in the
+engine's order; sorted, they are identical). A change that is *meant* to change the
+tables (a new random-stream scheme, say) rewrites it once, on purpose::
 
     .venv/bin/python tests/golden.py --write
 """

@@ -107,7 +107,10 @@ FAMILY_ALPHA = 0.01
 R_REF_DEFAULT = 200
 # the slowest scenarios on the twin (70-100 ms per rep)
 R_REF = {"dmmd_difficult": 120, "opinion_termination": 120, "exposure": 120,
-         "high_prior_difficult": 120}
+         "high_prior_difficult": 120,
+         # hazard-world scenarios that are slow on the twin (false alarms draw per robot
+         # and tick; forgetting keeps runs going)
+         "forget_exposure": 100, "false_alarms": 100, "forget": 120}
 FAST_FACTOR = 2
 SEED_REF = 101
 SEED_FAST = 202

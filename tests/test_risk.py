@@ -2,8 +2,8 @@
 
 Analytic facts (docs/model.md, "Robots at risk"):
 
-* with every new switch off, every table is bit for bit what it was (golden fingerprints
-  of commit 7e520fd, tests/golden.py), and switching on the failure machinery without a
+* with every new switch off, every table is bit for bit what it was (golden fingerprints,
+  tests/golden.py), and switching on the failure machinery without a
   loss (rates so small that nothing breaks) changes nothing: the risk stream is separate;
 * with ``failure_rate = f`` alone the number lost by tick t is Binomial(N, 1 - e^(-f t));
 * with ``damage_prob = 1`` a robot never survives its first exposed event;
