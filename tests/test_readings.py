@@ -32,6 +32,7 @@ import gammaswarm.reference as ref
 from gammaswarm.cli import _register_subcommands, app
 from gammaswarm.engine import adoption, kernel, layout, quantile
 from gammaswarm.params import ConfigError, make_params
+from gammaswarm.engine.failures import breakdown_schedule
 from gammaswarm.seeding import rep_generator, rep_states, sense_states, world_states
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -93,7 +94,9 @@ def test_second_interval_path_at_the_same_level_changes_nothing():
             kp = kp._replace(sep_distinct=True)
             st = st._replace(sep_lo=np.zeros_like(st.lo), sep_hi=np.zeros_like(st.hi))
         out = layout.allocate_output(p, reps, 0)
-        kernel.run_reps(kp, quantile.run_tables(p.ci_level, p.separation_level), st, out,
+        rk = layout.allocate_risk(p, reps, (np.zeros((reps, 4), np.uint64),
+                                            *breakdown_schedule(p, 3, 0, reps)))
+        kernel.run_reps(kp, quantile.run_tables(p.ci_level, p.separation_level), st, out, rk,
                         np.arange(reps, dtype=np.int64))
         return st, out
 
