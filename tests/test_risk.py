@@ -171,7 +171,7 @@ def test_engine_bookkeeping_after_losses():
     the survivors; a destroyed robot's timer is past every tick."""
     from gammaswarm.engine import _run, kernel_params
     from gammaswarm.engine.failures import LOST, breakdown_schedule
-    from gammaswarm.seeding import rep_states, risk_states
+    from gammaswarm.seeding import rep_states, risk_states, sense_states, world_states
 
     for name in ("sharing_easy", "dmmd_easy"):
         p = make_params(SCENARIOS[name] | dict(damage_prob=0.01, failure_rate=5e-5,
@@ -179,7 +179,8 @@ def test_engine_bookkeeping_after_losses():
         kp = kernel_params(p, rec_samples=False)
         R = 16
         risk = (risk_states(1, 0, R), *breakdown_schedule(p, 1, 0, R))
-        st, out, rk = _run(p, kp, R, rep_states(1, 0, 0, R), risk, 0, threads=1)
+        streams = (rep_states(1, 0, 0, R), world_states(1, 0, R, p.n_areas), sense_states(1, 0, 0, R))
+        st, out, rk = _run(p, kp, streams, risk, 0, 0, threads=1)
         assert (rk.n[:, 0] < p.n_robots).mean() > 0.5
         for r in range(R):
             dead = rk.lost_tick[r] >= 0
