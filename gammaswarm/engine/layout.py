@@ -14,7 +14,7 @@ from collections import namedtuple
 import numpy as np
 
 from ..params import ConfigError, Params
-from . import adoption, baseline, sensing
+from . import adoption, baseline, info_gain, sensing, sharing
 
 CONTROLLERS = {"baseline": 0, "dmmd": 1}
 ESTIMATORS = {"interarrival": sensing.INTERARRIVAL, "exposure": sensing.EXPOSURE}
@@ -24,6 +24,8 @@ HAZARDS = {"poisson": 0, "weibull": 1}   # engine/world.py POISSON, WEIBULL
 ADOPT_RULES = {"belief_change": adoption.BELIEF_CHANGE, "sticky": adoption.STICKY}
 BASE_TIMERS = {"shared": baseline.SHARED, "per_area": baseline.PER_AREA}
 BASE_RULES = {"pooled": baseline.POOLED, "per_area": baseline.PER_AREA}
+SHARE_RULES = {"mean": sharing.MEAN, "confidence": sharing.CONFIDENCE}
+TARGET_RULES = {"vote": info_gain.VOTE, "info_gain": info_gain.INFO_GAIN}
 
 KernelParams = namedtuple("KernelParams", [
     "controller",      # CONTROLLERS
@@ -57,6 +59,12 @@ KernelParams = namedtuple("KernelParams", [
     "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
     "rec_samples",     # bool
     "rec_events",      # bool: log every world event (events table)
+    # robots at risk and the proposed rules (failures.py, sharing.py, info_gain.py, skip.py)
+    "damage_prob",     # per robot and real event exposed to
+    "share_rule",      # SHARE_RULES
+    "target_rule",     # TARGET_RULES
+    "skip_margin",     # 0: never skip
+    "never_tick",      # timer tick of a destroyed robot (past every tick simulated)
 ])
 
 State = namedtuple("State", [
@@ -109,7 +117,21 @@ State = namedtuple("State", [
     "cnt",          # int64 [R, K+1] robots per opinion (last: undecided)
     "rng",          # uint64 [R, 4]
     "scratch_i",    # int64 [R, K] vote tally
-    "scratch_f",    # float64 [R, 2, K] shared-belief accumulators
+    "scratch_f",    # float64 [R, 3, K] shared-belief accumulators
+])
+
+# Robots at risk (failures.py): state and outputs in a tuple of their own, passed only to
+# the few sub-steps that need it. Every field of State or Output is carried by every
+# inlined sub-step and adds to the run loop's compile time (7 more fields: +14%).
+Risk = namedtuple("Risk", [
+    "lost_tick",    # int64 [R, N] tick a robot was destroyed, -1 while it lives
+    "rng",          # uint64 [R, 4] the risk stream's DAMAGE draws (seeding.risk_states)
+    "fail",         # int64 [R, 2, N] breakdowns sorted by (tick, robot): ticks [0], robots [1]
+    "n",            # int64 [R, 3] robots alive (ALIVE), breakdowns before max_ticks (N_FAIL),
+                    #   index of the next one (NEXT_FAIL)
+    "out",          # int64 [R, 2] first tick a robot was lost (FIRST_LOSS; -1: none), visits
+                    #   skipped (SKIPS)
+    "ts_lost",      # int64 [R, T] robots lost by each timeseries row
 ])
 
 Output = namedtuple("Output", [
@@ -157,8 +179,13 @@ def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False) -> Ker
         base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
         base_timer_rule=BASE_TIMERS[p.base_timer], base_rule=BASE_RULES[p.base_rule],
         termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
-        record_every=p.record_every, max_stay=max_stay, tick_cap=tick_cap,
+        record_every=p.record_every, tick_cap=tick_cap,
+        # a skipping robot's stay has no bound, so the duplicate-ballot scan always runs
+        max_stay=tick_cap if p.skip_margin > 0 else max_stay,
         rec_samples=bool(rec_samples), rec_events=bool(rec_events),
+        damage_prob=float(p.damage_prob), share_rule=SHARE_RULES[p.share_rule],
+        target_rule=TARGET_RULES[p.target_rule], skip_margin=float(p.skip_margin),
+        never_tick=2 * tick_cap,
     )
 
 
@@ -199,7 +226,22 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
         pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
-        scratch_i=z(R, K), scratch_f=z(R, 2, K, dtype=f64),
+        scratch_i=z(R, K), scratch_f=z(R, 3, K, dtype=f64),
+    )
+
+
+def allocate_risk(p: Params, reps: int, risk) -> Risk:
+    """``risk``: (DAMAGE xoshiro states [R, 4], breakdown ticks [R, N], robots [R, N],
+    counts [R]) from ``seeding.risk_states`` and ``failures.breakdown_schedule``."""
+    R, N, i64 = reps, p.n_robots, np.int64
+    return Risk(
+        lost_tick=np.full((R, N), -1, i64),
+        rng=np.array(risk[0], dtype=np.uint64, order="C", copy=True),
+        fail=np.ascontiguousarray(np.stack([risk[1], risk[2]], axis=1), dtype=i64),
+        n=np.ascontiguousarray(np.stack([np.full(R, N, i64), np.asarray(risk[3], i64),
+                                         np.zeros(R, i64)], axis=1)),
+        out=np.ascontiguousarray(np.stack([np.full(R, -1, i64), np.zeros(R, i64)], axis=1)),
+        ts_lost=np.zeros((R, timeseries_rows(p)), i64),
     )
 
 

@@ -46,7 +46,7 @@ class Setting:
 @dataclass
 class Figure:
     file: str
-    kind: str      # "interarrival", "events", "accuracy_time", "accuracy_over_time"
+    kind: str      # "interarrival", "events", "accuracy_time", "accuracy_over_time", "scorecard"
     title: str
     caption: str
     setting: Setting | None = None
@@ -67,6 +67,7 @@ class Report:
     tables: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     sections_skipped: dict[str, str] = field(default_factory=dict)
+    scorecard: pd.DataFrame | None = None
 
     @property
     def files(self) -> list[str]:
@@ -240,6 +241,7 @@ def _build(ds: ga.Dataset, out: Path, stage: Path, algorithm, run_id, resimulate
     _events_section(rep, w, algorithms)
     _accuracy_time_section(rep, w, algorithms)
     _accuracy_over_time_section(rep, w, keys, algorithms, inset_ticks)
+    _scorecard_section(rep, w, algorithms)
 
     w.text(md.render(rep), "report.md")
     index = {
@@ -249,6 +251,8 @@ def _build(ds: ga.Dataset, out: Path, stage: Path, algorithm, run_id, resimulate
         "interarrival": (json.loads(rep.interarrival.to_json(orient="records"))
                          if rep.interarrival is not None else None),
         "paired": paired.as_json(rep),
+        "scorecard": (json.loads(rep.scorecard.to_json(orient="records"))
+                      if rep.scorecard is not None else None),
     }
     w.text(json.dumps(index, indent=2) + "\n", "report.json")
     return rep
@@ -457,6 +461,29 @@ def _drops_sentence(sel: pd.DataFrame, ts: pd.DataFrame, keys: list[str], series
             "run, and the share of them matched by robots becoming undecided at the same time "
             "(which a DMMD robot does only at a belief change: after a visit with events, or a "
             "sharing update; the rest switched opinion): " + "; ".join(parts) + ".")
+
+
+def _scorecard_section(rep: Report, w: _Writer, algorithms: list[str]) -> None:
+    """Every algorithm against dmmd, scenario by scenario (report/scorecard.py)."""
+    from . import scorecard as sc
+
+    runs = rep.dataset.runs
+    if not sc.applies(runs, rep.keys):
+        return
+    table = ga.scorecard(runs, rep.keys, reference=sc.REFERENCE)
+    rep.scorecard = table
+    rep.tables.append(w.csv(table, "scorecard.csv"))
+    exposure = ga.exposure_column(runs)
+    fig = sc.scorecard_figure(table, algorithms, exposure=exposure)
+    name = w.figure(fig, "fig_scorecard.png")
+    caption = (f"Top: accuracy (mean over runs with survivors), end tick (median), events exposed "
+               f"per run (`{exposure}`, summed over robots; median) and robots lost (mean), per "
+               f"scenario (a design point without its algorithm) and algorithm. Bottom: the paired "
+               f"difference against {sc.REFERENCE}, the mean over the repetitions both ran of "
+               f"(algorithm - {sc.REFERENCE}) paired by `rep`, with its 95% t interval "
+               f"(`gammaswarm.analysis.paired_runs`). Runs share their breakdown times and hazard world across "
+               f"algorithms by rep (both are seeded by (seed, rep)).")
+    rep.figures.append(Figure(name, "scorecard", "Scorecard", caption))
 
 
 def _point_label(row: pd.Series, keys: list[str], skip=()) -> str:
