@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import gammaincinv
 
+from gammaswarm.algorithms import get_algorithm
 from gammaswarm.params import Params
 
 __all__ = ["BaselineStats", "run_numpy", "run_python", "NEST", "LEAVE", "MEAS", "RET"]
@@ -71,8 +72,13 @@ class BaselineStats:
 
 
 def _check(params: Params) -> None:
-    if params.algorithm == "baseline":
+    # the algorithm registry, not its names (a registered variant is a controller, a sharing
+    # flag and parameter defaults); the rules of "Robots at risk" are not implemented here
+    if get_algorithm(params.algorithm).controller != "dmmd":
         raise ValueError("the per-tick baselines implement the DMMD algorithms only")
+    if (params.damage_prob, params.failure_rate, params.share_rule, params.target_rule,
+            params.skip_margin) != (0.0, 0.0, "mean", "vote", 0.0):
+        raise ValueError("the per-tick baselines implement the paper's rules only")
     if params.termination not in TERMINATIONS:
         raise ValueError(f"unknown termination {params.termination!r}")
 
@@ -112,7 +118,7 @@ def run_numpy(params: Params, reps: int = 64, ticks: int = 20_000, seed: int = 0
     rng = np.random.default_rng(seed)
     rates = np.asarray(p.rates, dtype=np.float64)
     q_lo, q_hi = (1 + p.ci_level) / 2, (1 - p.ci_level) / 2
-    sharing = p.algorithm == "dmmd_sharing"
+    sharing = get_algorithm(p.algorithm).sharing
     exposure = p.estimator == "exposure"
     areas = np.arange(K)
 
@@ -393,7 +399,7 @@ def run_python(params: Params, ticks: int = 10_000, seed: int = 0, reps: int = 1
     _check(p)
     N, K, W = p.n_robots, p.n_areas, p.ci_window
     q_lo, q_hi = (1 + p.ci_level) / 2, (1 - p.ci_level) / 2
-    sharing = p.algorithm == "dmmd_sharing"
+    sharing = get_algorithm(p.algorithm).sharing
     exposure = p.estimator == "exposure"
     rates = list(p.rates)
     p0 = [math.exp(-r) for r in rates]

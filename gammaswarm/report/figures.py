@@ -25,10 +25,12 @@ __all__ = ["algorithm_color", "algorithm_label", "interarrival_figure", "events_
            "accuracy_time_figure", "accuracy_over_time_figure", "AREA_COLORS", "SERIES_COLORS"]
 
 ALGORITHM_COLORS = {"dmmd": "#1f77b4", "dmmd_sharing": "#ff7f0e", "dmmd_high_prior": "#2ca02c",
-                    "baseline": "#9467bd"}
-_SPARE = ["#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#d62728"]
+                    "baseline": "#9467bd", "dmmd_sharing_weighted": "#8c564b",
+                    "dmmd_info_gain": "#e377c2", "dmmd_skip": "#7f7f7f"}
+_SPARE = ["#bcbd22", "#17becf", "#d62728", "#aec7e8", "#ffbb78", "#98df8a"]
 ALGORITHM_LABELS = {"dmmd": "DMMD", "dmmd_sharing": "DMMD sharing", "dmmd_high_prior": "DMMD high prior",
-                    "baseline": "baseline"}
+                    "baseline": "baseline", "dmmd_sharing_weighted": "DMMD sharing, weighted",
+                    "dmmd_info_gain": "DMMD info gain", "dmmd_skip": "DMMD skip"}
 SERIES_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
                  "#7f7f7f", "#bcbd22", "#17becf"]
 AREA_COLORS = ["#3b6fb6", "#c8453a", "#4c9a52", "#b58a1b", "#7a4fa0", "#555555"]

@@ -37,6 +37,7 @@ def scorecard_figure(table: pd.DataFrame, algorithms: Sequence[str], level: floa
     """Top row: each metric per scenario (rows) and algorithm (markers). Bottom row: the
     paired difference against dmmd with its interval (dmmd itself is the zero line)."""
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter, NullFormatter
 
     scen = list(dict.fromkeys(table["scenario"]))
     algs = [a for a in algorithms if a in set(table["algorithm"])]
@@ -71,7 +72,8 @@ def scorecard_figure(table: pd.DataFrame, algorithms: Sequence[str], level: floa
                     a.axhline(yy, color="0.85", lw=0.6)
             if name in ("end_tick", "exposed"):
                 ax.set_xscale("log")
-                from matplotlib.ticker import FuncFormatter
+                ax.xaxis.set_major_formatter(FuncFormatter(_ticks_fmt))
+                ax.xaxis.set_minor_formatter(NullFormatter())
                 bx.xaxis.set_major_formatter(FuncFormatter(_ticks_fmt))
             if name == "accuracy":
                 ax.set_xlim(-0.03, 1.03)
