@@ -14,15 +14,21 @@ def rep_seed_sequence(seed: int, point: int, rep: int) -> np.random.SeedSequence
     return np.random.SeedSequence(int(seed), spawn_key=(int(point), int(rep)))
 
 
+def _xoshiro(ss: np.random.SeedSequence) -> np.ndarray:
+    s = ss.generate_state(4, np.uint64)
+    if not s.any():  # xoshiro's one forbidden state
+        s[0] = 1
+    return s
+
+
+def _states(sequences) -> np.ndarray:
+    """xoshiro256** states [n, 4] uint64 of an iterable of SeedSequences."""
+    return np.array([_xoshiro(ss) for ss in sequences], dtype=np.uint64).reshape(-1, 4)
+
+
 def rep_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
     """Initial xoshiro256** states, shape [reps, 4] uint64, for the compiled engine."""
-    out = np.empty((reps, 4), dtype=np.uint64)
-    for i in range(reps):
-        s = rep_seed_sequence(seed, point, first_rep + i).generate_state(4, np.uint64)
-        if not s.any():  # xoshiro's one forbidden state
-            s[0] = 1
-        out[i] = s
-    return out
+    return _states(rep_seed_sequence(seed, point, first_rep + i) for i in range(reps))
 
 
 def rep_generator(seed: int, point: int, rep: int) -> np.random.Generator:
@@ -50,28 +56,15 @@ def sense_seed_sequence(seed: int, point: int, rep: int) -> np.random.SeedSequen
     return np.random.SeedSequence(int(seed), spawn_key=(int(point), int(rep), SENSE_TAG))
 
 
-def _xoshiro(ss: np.random.SeedSequence) -> np.ndarray:
-    s = ss.generate_state(4, np.uint64)
-    if not s.any():  # xoshiro's one forbidden state
-        s[0] = 1
-    return s
-
-
 def world_states(seed: int, first_rep: int, reps: int, n_areas: int) -> np.ndarray:
     """xoshiro256** states of every area's hazard stream, shape [reps, K, 4] uint64."""
-    out = np.empty((reps, n_areas, 4), dtype=np.uint64)
-    for i in range(reps):
-        for k in range(n_areas):
-            out[i, k] = _xoshiro(world_seed_sequence(seed, first_rep + i, k))
-    return out
+    return _states(world_seed_sequence(seed, first_rep + i, k)
+                   for i in range(reps) for k in range(n_areas)).reshape(reps, n_areas, 4)
 
 
 def sense_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
     """xoshiro256** states of the robots' sensing streams, shape [reps, 4] uint64."""
-    out = np.empty((reps, 4), dtype=np.uint64)
-    for i in range(reps):
-        out[i] = _xoshiro(sense_seed_sequence(seed, point, first_rep + i))
-    return out
+    return _states(sense_seed_sequence(seed, point, first_rep + i) for i in range(reps))
 
 
 def world_generators(seed: int, rep: int, n_areas: int) -> list:
@@ -105,10 +98,4 @@ def risk_generator(seed: int, rep: int, use: int) -> np.random.Generator:
 
 def risk_states(seed: int, first_rep: int, reps: int) -> np.ndarray:
     """xoshiro256** states [reps, 4] of the DAMAGE stream, for the compiled engine."""
-    out = np.empty((reps, 4), dtype=np.uint64)
-    for i in range(reps):
-        s = risk_seed_sequence(seed, first_rep + i, DAMAGE).generate_state(4, np.uint64)
-        if not s.any():
-            s[0] = 1
-        out[i] = s
-    return out
+    return _states(risk_seed_sequence(seed, first_rep + i, DAMAGE) for i in range(reps))
