@@ -38,21 +38,29 @@ def sweep_command(spec: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "gammaswarm", "sweep", str(spec), "--out", str(out), "--quiet", *extra]
 
 
+def start_and_wait_for_tasks(spec_file: Path, out: Path, tasks: int = 4) -> subprocess.Popen:
+    """A 2-worker sweep in its own session, returned once ``tasks`` task files exist (and
+    the sweep still runs)."""
+    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2"), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list((out / "runs").glob("task-*.parquet"))) >= tasks:
+            break
+        time.sleep(0.01)
+    if proc.poll() is not None:
+        raise AssertionError(f"the sweep ended before it could be killed: {proc.stderr.read()}")
+    return proc
+
+
 @pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs POSIX process groups")
 def test_sigkill_mid_sweep_then_rerun_equals_uninterrupted(tmp_path):
     spec_file = write(tmp_path, SPEC)
     spec = load_spec(spec_file)
     n_tasks = len(spec.points) * 6
     out = tmp_path / "killed"
-    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2"), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = start_and_wait_for_tasks(spec_file, out)
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and proc.poll() is None:
-            if len(list((out / "runs").glob("task-*.parquet"))) >= 4:
-                break
-            time.sleep(0.01)
-        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()}"
         os.killpg(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=30)
@@ -109,15 +117,8 @@ def test_sigkill_of_the_sweep_process_alone_leaves_no_worker_behind(tmp_path):
     spec_file = write(tmp_path, SPEC)
     spec = load_spec(spec_file)
     out = tmp_path / "killed"
-    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2"), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = start_and_wait_for_tasks(spec_file, out)
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and proc.poll() is None:
-            if len(list((out / "runs").glob("task-*.parquet"))) >= 4:
-                break
-            time.sleep(0.01)
-        assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.stderr.read()}"
         children = _descendants(proc.pid)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
