@@ -10,6 +10,7 @@ its own random streams and its own slice of every buffer.
 """
 
 from .jit import loop, step
+from .ref import ref
 
 from . import baseline, dmmd, failures, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
@@ -40,8 +41,9 @@ def _transition(st, out, r, i, phase, t, kp, tab, tally):
 
 
 @loop
-def run_rep(r, kp, tab, st, out, rk):
+def run_rep(r, kp_, tab, st_, out_, rk_):
     """Simulate repetition r to termination or max_ticks."""
+    kp, st, out, rk = ref(kp_), ref(st_), ref(out_), ref(rk_)  # ref.py: one copy each
 
     N = kp.n_robots
     K = kp.n_areas

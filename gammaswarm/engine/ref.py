@@ -1,0 +1,79 @@
+"""Pass the kernel's named tuples by reference inside the run loop.
+
+``State``, ``Output`` and ``KernelParams`` are named tuples of dozens of arrays and
+scalars. Every sub-step inlined into the run loop binds them to new variables, and
+Numba stores each such variable as a copy of the whole tuple: thousands of copies of
+a several-kilobyte struct, which LLVM's SROA pass then spends most of the first
+compile splitting apart again. ``ref(t)`` stores the tuple once, at the top of the run
+loop, and hands out a pointer to it; reading a field through the pointer
+(``st.heap``) compiles to one load, so the sub-steps' source code does not change and
+the optimised machine code is the same, but every copy is one word.
+
+A reference lives in the stack frame of the function that made it: make it in the
+function that uses it (the run loop) and never return it.
+"""
+
+from __future__ import annotations
+
+from numba import types
+from numba.core import cgutils
+from numba.core.datamodel import models
+from numba.core.imputils import impl_ret_borrowed, lower_getattr_generic
+from numba.core.typing.templates import AttributeTemplate
+from numba.extending import intrinsic, register_model, typeof_impl  # noqa: F401
+from numba.core.typing.templates import infer_getattr
+
+__all__ = ["ref"]
+
+
+class TupleRef(types.Type):
+    """A pointer to a named tuple (of ``tuple_type``) in the current stack frame."""
+
+    def __init__(self, tuple_type):
+        self.tuple_type = tuple_type
+        super().__init__(name=f"TupleRef({tuple_type})")
+
+    @property
+    def key(self):
+        return self.tuple_type
+
+
+@register_model(TupleRef)
+class _TupleRefModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        pointee = dmm.lookup(fe_type.tuple_type).get_value_type()
+        super().__init__(dmm, fe_type, pointee.as_pointer())
+
+
+@infer_getattr
+class _TupleRefAttributes(AttributeTemplate):
+    key = TupleRef
+
+    def generic_resolve(self, typ, attr):
+        fields = typ.tuple_type.fields
+        if attr in fields:
+            return typ.tuple_type.types[fields.index(attr)]
+        return None
+
+
+@lower_getattr_generic(TupleRef)
+def _tuple_ref_getattr(context, builder, typ, value, attr):
+    index = typ.tuple_type.fields.index(attr)
+    field = builder.load(cgutils.gep_inbounds(builder, value, 0, index))
+    # the tuple is written once, before any read, and never again: every read of a field
+    # gives the same value, so LLVM may share and hoist reads even across calls that
+    # receive the reference
+    field.set_metadata("invariant.load", builder.module.add_metadata([]))
+    return impl_ret_borrowed(context, builder, typ.tuple_type.types[index], field)
+
+
+@intrinsic
+def ref(typingctx, tup):
+    """A reference to the named tuple ``tup``, stored once in this stack frame."""
+    if not isinstance(tup, types.BaseNamedTuple):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once_value(builder, args[0])
+
+    return TupleRef(tup)(tup), codegen
