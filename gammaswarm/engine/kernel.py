@@ -9,7 +9,7 @@ Repetitions are independent and run in parallel (threads over the nogil loop), e
 its own random streams and its own slice of every buffer.
 """
 
-from .jit import loop, step
+from .jit import loop
 from .ref import ref
 
 from . import baseline, dmmd, failures, sensing, world
@@ -19,25 +19,6 @@ from .nest import flush_pending
 from .recording import TIMEOUT, log_event, terminated, write_row
 
 FALSE_ALARM = -2   # "area" of a false alarm in the run loop
-
-
-@step
-def _transition(st, out, r, i, phase, t, kp, tab, tally):
-    if kp.controller == 0:
-        if phase == NESTING:
-            return baseline.leave_nest(st, out, r, i, t, kp, tab, tally)
-        if phase == MEASURING:
-            return baseline.end_measuring(st, out, r, i, t, kp, tab)
-        if phase == LEAVING:
-            return baseline.arrive(st, out, r, i, t, kp, tab)
-        return baseline.enter_nest(st, out, r, i, t, kp, tab)
-    if phase == NESTING:
-        return dmmd.leave_nest(st, out, r, i, t, kp, tab, tally)
-    if phase == MEASURING:
-        return dmmd.end_measuring(st, out, r, i, t, kp, tab)
-    if phase == LEAVING:
-        return dmmd.arrive(st, out, r, i, t, kp, tab)
-    return dmmd.enter_nest(st, out, r, i, t, kp, tab)
 
 
 @loop
@@ -113,7 +94,25 @@ def run_rep(r, kp_, tab, st_, out_, rk_):
             continue
         i = key_robot(key, B)
         phase = key_phase(key, B)
-        new_key, ch = _transition(st, out, r, i, phase, t, kp, tab, tally)
+        # the controller's transition, written out here rather than in a sub-step: every
+        # level of inlined calls re-processes all the code below it when compiling
+        if kp.controller == 0:
+            if phase == NESTING:
+                new_key, ch = baseline.leave_nest(st, out, r, i, t, kp, tab, tally)
+            elif phase == MEASURING:
+                new_key, ch = baseline.end_measuring(st, out, r, i, t, kp, tab)
+            elif phase == LEAVING:
+                new_key, ch = baseline.arrive(st, out, r, i, t, kp, tab)
+            else:
+                new_key, ch = baseline.enter_nest(st, out, r, i, t, kp, tab)
+        elif phase == NESTING:
+            new_key, ch = dmmd.leave_nest(st, out, r, i, t, kp, tab, tally)
+        elif phase == MEASURING:
+            new_key, ch = dmmd.end_measuring(st, out, r, i, t, kp, tab)
+        elif phase == LEAVING:
+            new_key, ch = dmmd.arrive(st, out, r, i, t, kp, tab)
+        else:
+            new_key, ch = dmmd.enter_nest(st, out, r, i, t, kp, tab)
         if kp.skip_margin > 0.0 and phase == NESTING and key_phase(new_key, B) == NESTING:
             rk.out[r, 1] += 1  # a visit skipped (skip.py; failures.SKIPS)
         out.n_changes[r] += 1

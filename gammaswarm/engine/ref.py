@@ -19,9 +19,8 @@ from numba import types
 from numba.core import cgutils
 from numba.core.datamodel import models
 from numba.core.imputils import impl_ret_borrowed, lower_getattr_generic
-from numba.core.typing.templates import AttributeTemplate
-from numba.extending import intrinsic, register_model, typeof_impl  # noqa: F401
-from numba.core.typing.templates import infer_getattr
+from numba.core.typing.templates import AttributeTemplate, infer_getattr
+from numba.extending import intrinsic, register_model
 
 __all__ = ["ref"]
 
@@ -60,10 +59,6 @@ class _TupleRefAttributes(AttributeTemplate):
 def _tuple_ref_getattr(context, builder, typ, value, attr):
     index = typ.tuple_type.fields.index(attr)
     field = builder.load(cgutils.gep_inbounds(builder, value, 0, index))
-    # the tuple is written once, before any read, and never again: every read of a field
-    # gives the same value, so LLVM may share and hoist reads even across calls that
-    # receive the reference
-    field.set_metadata("invariant.load", builder.module.add_metadata([]))
     return impl_ret_borrowed(context, builder, typ.tuple_type.types[index], field)
 
 
@@ -77,3 +72,4 @@ def ref(typingctx, tup):
         return cgutils.alloca_once_value(builder, args[0])
 
     return TupleRef(tup)(tup), codegen
+
