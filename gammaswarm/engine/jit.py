@@ -3,7 +3,8 @@
 Sub-steps are inlined into the run loop at Numba IR level, and compiled without NRT
 reference counting: they only index preallocated buffers, and the reference-count
 calls Numba would otherwise place around every buffer access cost more than the
-model's own arithmetic. A kernel compiled this way must not allocate arrays.
+model's own arithmetic. A kernel compiled this way must not allocate arrays. The run
+loop hands its sub-steps references to its named tuples (ref.py), not copies.
 """
 
 from numba import njit
