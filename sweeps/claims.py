@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 import gammaswarm as gs
+from reproduction_tables import M, md  # the same number and table formats
 from gammaswarm import analysis as ga
 
 ARGS = [a for a in sys.argv[1:] if not a.startswith("--")]
@@ -45,24 +46,6 @@ CAP = 10_000_000
 ALGS = ["dmmd", "dmmd_sharing", "dmmd_high_prior", "baseline"]
 ENVS = ["easy", "difficult"]
 SHORT = {"dmmd": "dmmd", "dmmd_sharing": "sharing", "dmmd_high_prior": "HP", "baseline": "base"}
-
-
-def M(x: float) -> str:
-    """Ticks as 1.23M / 456k."""
-    if x is None or pd.isna(x):
-        return "—"
-    x = float(x)
-    return f"{x / 1e6:.2f}M" if x >= 1e6 else f"{x / 1e3:.0f}k"
-
-
-def md(df: pd.DataFrame) -> str:
-    if not len(df):
-        return "(empty)"
-    cols = [str(c) for c in df.columns]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    for row in df.itertuples(index=False):
-        lines.append("| " + " | ".join(str(v).replace("|", "/") for v in row) + " |")
-    return "\n".join(lines)
 
 
 def grid_dataset(preset: str) -> str:

@@ -25,7 +25,7 @@ ALGS = ["dmmd", "dmmd_sharing", "dmmd_high_prior", "baseline"]
 
 def M(x: float) -> str:
     """Ticks as 1.23M / 456k."""
-    if pd.isna(x):
+    if x is None or pd.isna(x):
         return "—"
     x = float(x)
     return f"{x / 1e6:.2f}M" if x >= 1e6 else f"{x / 1e3:.0f}k"
@@ -38,7 +38,7 @@ def md(df: pd.DataFrame) -> str:
     cols = [str(c) for c in df.columns]
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
     for row in df.itertuples(index=False):
-        lines.append("| " + " | ".join(str(v) for v in row) + " |")
+        lines.append("| " + " | ".join(str(v).replace("|", "/") for v in row) + " |")
     return "\n".join(lines)
 
 
