@@ -43,6 +43,15 @@ def _width_ratio(p: ga.PairedDifference) -> float:
     return paired / unpaired if p.n >= 2 and paired > 0 and unpaired > 0 else float("nan")
 
 
+def _risky_share(g: pd.DataFrame) -> float:
+    """Mean over runs of the share of all visits that went to the area with the highest
+    initial rate."""
+    k = len(ga.rates_of(g.iloc[0]))
+    visits = g[[f"visits_{i}" for i in range(k)]].astype(float).to_numpy()
+    rates = np.array(ga.rates_of(g.iloc[0]))
+    return float(np.mean(visits[:, int(np.argmax(rates))] / visits.sum(axis=1)))
+
+
 def _is_world(g: pd.DataFrame) -> bool:
     """A hazard-world scenario: non-Poisson gaps or rates that change during the run."""
     return bool((g.hazard != "poisson").any() or (g.rate_changes.astype(str) != "[]").any())
@@ -102,10 +111,12 @@ def main(argv: list[str]) -> int:
                          _ci_count(ga.paired_runs(d, g, "end_tick"), d.end_tick.mean()),
                          f"{g.visits_skipped.mean():,.0f}",
                          f"{d.robots_lost.mean():.2f} / {g.robots_lost.mean():.2f}",
-                         _ci(ga.paired_runs(d, g, "robots_lost"), 2)])
+                         _ci(ga.paired_runs(d, g, "robots_lost"), 2),
+                         f"{_risky_share(d):.3f} / {_risky_share(g):.3f}"])
         print(_table(["scenario", "accuracy dmmd / rule", "Δ accuracy", "median exposed dmmd / rule",
                       "Δ exposed (mean)", "Δ end tick (mean)", "visits skipped (mean)",
-                      "lost dmmd / rule", "Δ lost"], rows) + "\n")
+                      "lost dmmd / rule", "Δ lost",
+                      "share of visits to the riskiest area dmmd / rule (mean)"], rows) + "\n")
 
     worlds = [s for s in scen if _is_world(get(s, "dmmd"))]
     if worlds:
