@@ -358,7 +358,7 @@ def accuracy_over_time_figure(table: pd.DataFrame, series: Sequence[tuple[dict, 
             panels = [ax] + ([grid[1, c]] if decided else [])
             for a in panels:
                 a.set_ylim(-0.02, 1.13 if (decided and a is not ax) else 1.02)
-                a.set_xlim(0, lim)
+                a.set_xlim(0, max(lim, 1))  # runs that all ended at tick 0
                 a.grid(alpha=0.3)
             axn.set_ylim(-0.03, 1.05)
             axn.yaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"{v:.0%}"))
