@@ -88,13 +88,13 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
     st = allocate_state(p, reps, *streams)
     out = allocate_output(p, reps, capacity, event_capacity)
     rk = allocate_risk(p, reps, risk)
-    from .kernel import run_reps
+    from .kernel import run_rep
 
     tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    run_on_threads(lambda todo: run_reps(kp, tab, st, out, rk, todo), blocks)
+    run_on_threads(lambda todo: run_rep(int(todo[0]), kp, tab, st, out, rk), blocks)
     return st, out, rk
 
 

@@ -23,7 +23,10 @@ FALSE_ALARM = -2   # "area" of a false alarm in the run loop
 
 @loop
 def run_rep(r, kp_, tab, st_, out_, rk_):
-    """Simulate repetition r to termination or max_ticks."""
+    """Simulate repetition r (an index into the batch's buffers) to termination or
+    max_ticks. It releases the GIL: ``gammaswarm.engine.run_batch`` calls it from worker
+    threads, one repetition per call (a compiled loop over repetitions would compile
+    this whole function a second time into its own machine code, ~3 s more)."""
     kp, st, out, rk = ref(kp_), ref(st_), ref(out_), ref(rk_)  # ref.py: one copy each
 
     N = kp.n_robots
@@ -47,10 +50,13 @@ def run_rep(r, kp_, tab, st_, out_, rk_):
     reason = TIMEOUT
     end = kp.max_ticks
     tb = failures.next_breakdown(rk, r)
+    # the world's next event changes only when one is delivered: asked for then, not at
+    # every change of state (next_event applies due rate changes, so it is exact)
+    tw, kw = world.next_event(st, r, kp)
     while True:
         key = h[0]
         t = key_tick(key, B)
-        te, ke = world.next_event(st, r, kp)
+        te, ke = tw, kw
         if kp.false_alarm_rate > 0.0 and st.fa_tick[r] < te:
             te, ke = st.fa_tick[r], FALSE_ALARM
         is_event = te < t
@@ -87,6 +93,7 @@ def run_rep(r, kp_, tab, st_, out_, rk_):
                 log_event(st, out, r, ke, t)
             sensing.deliver_event(st, out, r, ke, t, kp)
             world.advance(st, r, ke, kp)
+            tw, kw = world.next_event(st, r, kp)
         if is_loss or (is_event and kp.damage_prob > 0.0):  # failures.py
             changed |= failures.lose(st, rk, r, t, -1 if is_loss else ke, kp)
             tb = failures.next_breakdown(rk, r)
@@ -125,11 +132,3 @@ def run_rep(r, kp_, tab, st_, out_, rk_):
     out.end_tick[r] = end
     out.reason[r] = reason
 
-
-@loop
-def run_reps(kp, tab, st, out, rk, todo):
-    """Run the repetitions listed in ``todo`` (indices into the batch), one after another.
-    It releases the GIL: ``gammaswarm.engine.run_batch`` runs blocks of repetitions in
-    threads."""
-    for j in range(todo.shape[0]):
-        run_rep(todo[j], kp, tab, st, out, rk)
