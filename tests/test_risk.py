@@ -360,3 +360,19 @@ def test_skipping_robots_stop_visiting():
     assert (skip.visits_skipped > 0).all() and (plain.visits_skipped == 0).all()
     v = lambda r: r.visits_0 + r.visits_1  # noqa: E731
     assert v(skip).mean() < 0.8 * v(plain).mean()
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+@pytest.mark.parametrize("termination", ["consensus", "opinion", "none"])
+def test_a_run_without_survivors_ends_extinct(engine, termination):
+    """failure_rate 0.01 per tick: every robot is gone within a few hundred ticks; the run
+    ends in the tick of the last loss with reason extinct, whatever termination says."""
+    p = SCENARIOS["dmmd_easy"] | dict(failure_rate=0.01, termination=termination)
+    res = gs.simulate(p, reps=5, seed=1, engine=engine, robots=True)
+    runs, rob = res.runs, res.robots
+    assert (runs.reason == "extinct").all() and (runs.robots_lost == p["n_robots"]).all()
+    assert runs.accuracy.isna().all() and runs.frac_undecided.isna().all()
+    last = rob.groupby("rep").lost_tick.max().astype(int)
+    assert (runs.set_index("rep").end_tick == last).all()
+    final = res.timeseries.groupby("rep").tail(1)
+    assert (final.n_lost == p["n_robots"]).all() and (final.tick.to_numpy() == runs.end_tick.to_numpy()).all()
