@@ -26,9 +26,100 @@ def _states(sequences) -> np.ndarray:
     return np.array([_xoshiro(ss) for ss in sequences], dtype=np.uint64).reshape(-1, 4)
 
 
+# ----- the same states for many keys at once --------------------------------------------
+#
+# A batch needs a SeedSequence per repetition and stream, ~10 us each in NumPy: for short
+# runs that was most of a batch's fixed cost. ``_many_states`` computes
+# ``SeedSequence(entropy, spawn_key=key).generate_state(4, np.uint64)`` for a whole column
+# of keys with array arithmetic: the entropy pool of O'Neill's seed_seq as NumPy defines
+# it (numpy/random/bit_generator.pyx), word for word. tests/test_seeding.py holds it to
+# NumPy's own SeedSequence.
+
+_M32 = 0xFFFFFFFF
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_L, _MIX_R = 0xCA01F9DD, 0x4973F715
+_POOL = 4
+
+
+def _words(n: int) -> list[int]:
+    """A non-negative integer as NumPy's seeding reads it: 32-bit words, lowest first."""
+    n = int(n)
+    if n < 0:
+        raise ValueError(f"seeds and keys must be >= 0, got {n}")
+    out = [n & _M32]
+    n >>= 32
+    while n:
+        out.append(n & _M32)
+        n >>= 32
+    return out
+
+
+def _many_states(entropy: list[int], keys: np.ndarray) -> np.ndarray:
+    """xoshiro256** states [n, 4] uint64 for every row of ``keys`` [n, m]: the 32-bit
+    words of a spawn key, as NumPy assembles them (m >= 1)."""
+    keys = np.asarray(keys, dtype=np.uint64)
+    run = [w for e in entropy for w in _words(e)]
+    run += [0] * max(0, _POOL - len(run))          # NumPy pads when there is a spawn key
+    n = keys.shape[0]
+    cols = [np.full(n, w, np.uint64) for w in run] + [keys[:, c] for c in range(keys.shape[1])]
+    h = _INIT_A
+
+    def hashmix(v):
+        nonlocal h
+        v = v ^ np.uint64(h)
+        h = (h * _MULT_A) & _M32
+        v = (v * np.uint64(h)) & np.uint64(_M32)
+        return v ^ (v >> np.uint64(16))
+
+    def mix(x, y):
+        r = (np.uint64(_MIX_L) * x + np.uint64((1 << 32) - _MIX_R) * y) & np.uint64(_M32)
+        return r ^ (r >> np.uint64(16))
+
+    pool = [hashmix(cols[i]) for i in range(_POOL)]
+    for src in range(_POOL):
+        for dst in range(_POOL):
+            if src != dst:
+                pool[dst] = mix(pool[dst], hashmix(pool[src]))
+    for src in range(_POOL, len(cols)):
+        for dst in range(_POOL):
+            pool[dst] = mix(pool[dst], hashmix(cols[src]))
+    g = _INIT_B
+    words = []
+    for i in range(8):                              # generate_state(4, uint64): 8 words
+        v = pool[i % _POOL] ^ np.uint64(g)
+        g = (g * _MULT_B) & _M32
+        v = (v * np.uint64(g)) & np.uint64(_M32)
+        words.append(v ^ (v >> np.uint64(16)))
+    out = np.stack([words[2 * j] | (words[2 * j + 1] << np.uint64(32)) for j in range(4)], axis=1)
+    out[~out.any(axis=1), 0] = 1                    # xoshiro's one forbidden state
+    return out
+
+
+def _run_states(entropy: list[int], *key) -> np.ndarray:
+    """States of ``SeedSequence(entropy, spawn_key=key)``, one row per key, where each
+    entry of ``key`` is one integer (the same for every row) or an integer array (one
+    per row). Rows whose entries are all below 2**32 (one 32-bit word each, as NumPy
+    reads them) are computed together; otherwise NumPy computes each key."""
+    n = max(np.size(c) for c in key)
+    cols = []
+    for c in key:
+        if np.ndim(c) == 0:
+            cols += [np.full(n, w, np.uint64) for w in _words(c)]
+        else:
+            c = np.asarray(c, dtype=object if max(np.max(c), 0) > _M32 else np.int64)
+            if c.dtype == object:   # two words in some rows: NumPy, one key at a time
+                rows = [tuple(int(np.broadcast_to(k, (n,))[j]) for k in key) for j in range(n)]
+                ent = entropy[0] if len(entropy) == 1 else list(entropy)
+                return _states(np.random.SeedSequence(ent, spawn_key=k) for k in rows)
+            if c.size and c.min() < 0:
+                raise ValueError(f"spawn-key entries must be >= 0, got {c.min()}")
+            cols.append(c.astype(np.uint64))
+    return _many_states(entropy, np.stack(cols, axis=1))
+
+
 def rep_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
     """Initial xoshiro256** states, shape [reps, 4] uint64, for the compiled engine."""
-    return _states(rep_seed_sequence(seed, point, first_rep + i) for i in range(reps))
+    return _run_states([seed], point, first_rep + np.arange(reps))
 
 
 def rep_generator(seed: int, point: int, rep: int) -> np.random.Generator:
@@ -58,13 +149,14 @@ def sense_seed_sequence(seed: int, point: int, rep: int) -> np.random.SeedSequen
 
 def world_states(seed: int, first_rep: int, reps: int, n_areas: int) -> np.ndarray:
     """xoshiro256** states of every area's hazard stream, shape [reps, K, 4] uint64."""
-    return _states(world_seed_sequence(seed, first_rep + i, k)
-                   for i in range(reps) for k in range(n_areas)).reshape(reps, n_areas, 4)
+    rep = np.repeat(first_rep + np.arange(reps), n_areas)
+    area = np.tile(np.arange(n_areas), reps)
+    return _run_states([seed], WORLD_TAG, rep, area).reshape(reps, n_areas, 4)
 
 
 def sense_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
     """xoshiro256** states of the robots' sensing streams, shape [reps, 4] uint64."""
-    return _states(sense_seed_sequence(seed, point, first_rep + i) for i in range(reps))
+    return _run_states([seed], point, first_rep + np.arange(reps), SENSE_TAG)
 
 
 def world_generators(seed: int, rep: int, n_areas: int) -> list:
@@ -98,4 +190,4 @@ def risk_generator(seed: int, rep: int, use: int) -> np.random.Generator:
 
 def risk_states(seed: int, first_rep: int, reps: int) -> np.ndarray:
     """xoshiro256** states [reps, 4] of the DAMAGE stream, for the compiled engine."""
-    return _states(risk_seed_sequence(seed, first_rep + i, DAMAGE) for i in range(reps))
+    return _run_states([seed, RISK_TAG], first_rep + np.arange(reps), DAMAGE)

@@ -97,8 +97,7 @@ def test_second_interval_path_at_the_same_level_changes_nothing():
         rk = layout.allocate_risk(p, reps, (np.zeros((reps, 4), np.uint64),
                                             *breakdown_schedule(p, 3, 0, reps)))
         tab = quantile.run_tables(p.ci_level, p.separation_level)
-        for r in range(reps):
-            kernel.run_rep(r, kp, tab, st, out, rk)
+        kernel.run_reps(np.arange(reps, dtype=np.int64), kp, tab, st, out, rk)
         return st, out
 
     (s1, o1), (s2, o2) = run(False), run(True)

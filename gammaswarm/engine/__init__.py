@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 import numpy as np
 
@@ -35,7 +36,7 @@ def _refresh_numba_cache() -> None:
     """Drop compiled kernels built from other engine sources.
 
     Numba's cache checks only the source file of the cached function, not the files of
-    the sub-steps it inlines, so an edit to ``dmmd.py`` would leave ``kernel.run_rep``'s
+    the sub-steps it inlines, so an edit to ``dmmd.py`` would leave ``kernel.run_reps``'s
     cached machine code stale. A hash of all engine sources, stamped beside the cache,
     decides instead. Read-only caches are left alone."""
     from numba.core.caching import CacheImpl
@@ -46,7 +47,7 @@ def _refresh_numba_cache() -> None:
     modules = {f.stem for f in sources}
     from . import kernel
 
-    py_func = kernel.run_rep.py_func
+    py_func = kernel.run_reps.py_func
     for cls in CacheImpl._locator_classes:
         try:
             loc = cls.from_function(py_func, inspect.getfile(py_func))
@@ -88,36 +89,43 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
     st = allocate_state(p, reps, *streams)
     out = allocate_output(p, reps, capacity, event_capacity)
     rk = allocate_risk(p, reps, risk)
-    from .kernel import run_rep
+    from .kernel import run_reps
 
     tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    run_on_threads(lambda todo: run_rep(int(todo[0]), kp, tab, st, out, rk), blocks)
+    run_on_threads(lambda todo: run_reps(todo, kp, tab, st, out, rk), blocks)
     return st, out, rk
 
 
-def run_on_threads(run, blocks: list, poll_s: float = 0.1) -> None:
-    """``run(block[j:j+1])`` for every repetition of every block, a thread per block,
+def run_on_threads(run, blocks: list, poll_s: float = 0.1, call_s: float = 0.01) -> None:
+    """``run(block[j:j+m])`` over every repetition of every block, a thread per block,
     while the calling thread waits in short, interruptible steps.
 
     The compiled kernel releases the GIL but cannot be interrupted, so it never runs on
     the calling (main) thread: Ctrl-C and SIGTERM reach Python there within ``poll_s``.
-    On any exception in the waiting thread the workers stop after their current
-    repetition; they are daemon threads, so a process that exits does not wait for them.
-    Repetitions are independent, so one call per repetition gives the same buffers as
-    one call per block."""
+    On any exception in the waiting thread the workers stop after their current call;
+    they are daemon threads, so a process that exits does not wait for them. A call
+    starts with one repetition and takes more (m doubles at most) while calls are
+    shorter than ``call_s``: each call into compiled code costs ~20 us of argument
+    unboxing, which short repetitions would otherwise pay one by one. Repetitions are
+    independent, so any split gives the same buffers."""
     stop = threading.Event()
     errors: list[BaseException] = []
     finished = [threading.Event() for _ in blocks]
 
     def work(block, done):
         try:
-            for j in range(len(block)):
+            j, m = 0, 1
+            while j < len(block):
                 if stop.is_set():
                     return
-                run(block[j:j + 1])
+                start = time.perf_counter()
+                run(block[j:j + m])
+                j += m
+                if time.perf_counter() - start < call_s / 2:
+                    m *= 2
         except BaseException as e:  # handed to the waiting thread
             errors.append(e)
             stop.set()
@@ -142,8 +150,10 @@ def run_on_threads(run, blocks: list, poll_s: float = 0.1) -> None:
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
               samples: bool = False, robots: bool = False, events: bool = False) -> list[RepRecord]:
     kp = kernel_params(p, rec_samples=samples, rec_events=events)
+    # the sensing stream is drawn from only by noisy sensing (sensing.py): seeded only then
+    noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0
     streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas),
-               sense_states(seed, point, first_rep, reps))
+               sense_states(seed, point, first_rep, reps) if noisy else np.zeros((reps, 4), np.uint64))
     # the risk stream: seeded by (seed, rep) alone (seeding.py); nothing drawn when off
     risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
             *breakdown_schedule(p, seed, first_rep, reps))
