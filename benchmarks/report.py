@@ -23,10 +23,12 @@ EXPLANATIONS: dict[str, str] = {
         "(the facts column) would have to fall by the ratio shown; what remains per change "
         "is the heap update, the random draws and the buffer writes the model needs."),
     "first_run": (
-        "Why: Numba compiles one run loop with every sub-step of both controllers inlined "
-        "(about 11 s of LLVM and 13 s of Numba typing and lowering on this machine). Splitting "
-        "the leaf functions out and replacing parallel=True by threads over a nogil kernel cut "
-        "it from ~50 s; the cache makes every later process start in ~0.4 s."),
+        "Why: Numba compiles one run loop with every sub-step of both controllers and every "
+        "extension inlined; about 17 s of it is that one function (Numba's inliner copying "
+        "IR, typing, lowering, LLVM) and 3-4 s the leaf functions. Passing the run loop's "
+        "named tuples by reference (engine/ref.py), one level of inlining less and no "
+        "compiled loop over repetitions cut it from 64 s (docs/architecture.md); the cache "
+        "makes every later process start in ~0.5 s."),
 }
 
 COMMAND = "python -m benchmarks"
