@@ -9,8 +9,8 @@ from typing import List, Optional
 
 import typer
 
-from .clitools import (OneLineErrors, fail, install_signal_handlers, integer, interrupt_exit_code,
-                       interrupt_verb, out_path, user_errors)
+from .clitools import (OneLineErrors, compile_note, fail, install_signal_handlers, integer,
+                       interrupt_exit_code, interrupt_verb, out_path, user_errors)
 from .params import parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
 from .result import TABLES, OutputError
 
@@ -92,6 +92,8 @@ def run(
             raise OutputError(f"{out_dir} already holds {', '.join(existing)}/; choose another --out")
     record = dict(samples=samples, robots=robots, events=events)
     check_run(params, reps, block=RUN_BLOCK, **record)
+    if not quiet and sys.stderr.isatty() and (note := compile_note()):
+        typer.echo(f"note: {note}", err=True)
     res = _simulate_with_progress(params, reps, seed, record, quiet)
     if out_dir is not None:
         res.to_parquet(out_dir)

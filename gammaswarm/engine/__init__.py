@@ -27,24 +27,15 @@ from .layout import (allocate_output, allocate_risk, allocate_state, event_capac
                      sample_capacity_guess)
 from .quantile import run_tables
 
-__all__ = ["run_batch"]
+__all__ = ["run_batch", "kernel_cached"]
 
 _STAMP = "gammaswarm-engine.hash"
 
 
-def _refresh_numba_cache() -> None:
-    """Drop compiled kernels built from other engine sources.
-
-    Numba's cache checks only the source file of the cached function, not the files of
-    the sub-steps it inlines, so an edit to ``dmmd.py`` would leave ``kernel.run_reps``'s
-    cached machine code stale. A hash of all engine sources, stamped beside the cache,
-    decides instead. Read-only caches are left alone."""
+def _cache_paths():
+    """The directories where Numba's cache locators would keep the run loop's code."""
     from numba.core.caching import CacheImpl
 
-    here = Path(__file__).parent
-    sources = sorted(here.glob("*.py"))
-    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources)).hexdigest()
-    modules = {f.stem for f in sources}
     from . import kernel
 
     py_func = kernel.run_reps.py_func
@@ -54,8 +45,32 @@ def _refresh_numba_cache() -> None:
             path = Path(loc.get_cache_path()) if loc is not None else None
         except Exception:  # a locator that does not apply here
             continue
-        if path is None:
-            continue
+        if path is not None:
+            yield path
+
+
+def kernel_cached() -> bool:
+    """Whether the run loop is compiled already: loaded in this process, or in Numba's
+    cache (then a first run only loads it). The CLI says so when it is not."""
+    from . import kernel
+
+    if kernel.run_reps.overloads:
+        return True
+    return any(any(path.glob("kernel.run_reps-*.nbi")) for path in _cache_paths() if path.is_dir())
+
+
+def _refresh_numba_cache() -> None:
+    """Drop compiled kernels built from other engine sources.
+
+    Numba's cache checks only the source file of the cached function, not the files of
+    the sub-steps it inlines, so an edit to ``dmmd.py`` would leave ``kernel.run_reps``'s
+    cached machine code stale. A hash of all engine sources, stamped beside the cache,
+    decides instead. Read-only caches are left alone."""
+    here = Path(__file__).parent
+    sources = sorted(here.glob("*.py"))
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources)).hexdigest()
+    modules = {f.stem for f in sources}
+    for path in _cache_paths():
         stamp = path / _STAMP
         try:
             if stamp.exists() and stamp.read_text() == digest:

@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from ..clitools import exit_interrupted, integer, interrupt_verb, make_console, out_path, user_errors
+from ..clitools import compile_note, exit_interrupted, integer, interrupt_verb, make_console, out_path, user_errors
 
 MAX_SUMMARY_ROWS = 60
 SUMMARY_BYTES_PER_RUN = 200  # six columns of the runs table read back, in pandas, grouped
@@ -97,6 +97,8 @@ class RichReporter:
                 return Text(f"{speed:.1f} runs/s" if speed else "-- runs/s")
 
         self.console = make_console(stderr=True)
+        if "local" in backend or backend == "this process":
+            notes = [*notes, *filter(None, [compile_note()])]
         for note in notes:
             self.console.print(f"note: {note}", markup=False)
         self.console.print(_header(spec, out, backend, tasks_total, tasks_done), markup=False)
