@@ -13,22 +13,11 @@
 # spliced into docs/reproduction.md between its "<!-- generated: NAME -->" and
 # "<!-- end generated -->" lines. About 8-10 minutes on 2 cores once Numba's cache is
 # warm (study_adoption.toml, 27648 runs, takes most: ~3 CPU-minutes).
-set -euo pipefail
-cd "$(dirname "$0")/.."
-GS=${GAMMASWARM:-gammaswarm}
-PY=${PYTHON:-python}
-DPI=${DPI:-90}
-mkdir -p results
+source "$(dirname "$0")/common.sh"
 
 SWEEPS="paper paper_literal study_readings study_timescale study_levers exposure exposure_timescale interarrival
         paper_text paper_fitted study_adoption study_baseline study_drops"
-for name in $SWEEPS; do
-    if [ "${FRESH:-0}" = 1 ]; then rm -rf "results/$name"; fi
-    start=$(date +%s)
-    "$GS" sweep "sweeps/$name.toml" --out "results/$name" --quiet > "results/$name.log" 2>&1 \
-        || { cat "results/$name.log"; exit 1; }
-    echo "sweep $name: $(( $(date +%s) - start )) s"
-done
+run_sweeps $SWEEPS
 
 # The report of each grid: summary table, Fig. 2a/2b (typical run resimulated with its
 # samples), Fig. 2c, Fig. 3a/3b, Fig. 3c.

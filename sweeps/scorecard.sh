@@ -9,20 +9,9 @@
 # Writes results/scorecard/ (git-ignored; an interrupted sweep resumes), its report in
 # results/scorecard/report/, copies the figure and the table to docs/figures/scorecard/ and
 # prints the numbers of docs/extensions.md to results/scorecard_numbers.md.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-GS=${GAMMASWARM:-gammaswarm}
-PY=${PYTHON:-python}
-DPI=${DPI:-90}
+source "$(dirname "$0")/common.sh"
 
-mkdir -p results
-for name in scorecard skip_margin; do
-    if [ "${FRESH:-0}" = 1 ]; then rm -rf "results/$name"; fi
-    start=$(date +%s)
-    "$GS" sweep "sweeps/$name.toml" --out "results/$name" --quiet > "results/$name.log" 2>&1 \
-        || { cat "results/$name.log"; exit 1; }
-    echo "sweep $name: $(( $(date +%s) - start )) s"
-done
+run_sweeps scorecard skip_margin
 "$GS" report results/scorecard --dpi "$DPI" --out results/scorecard/report --quiet
 mkdir -p docs/figures/scorecard
 cp results/scorecard/report/fig_scorecard.png results/scorecard/report/scorecard.csv docs/figures/scorecard/

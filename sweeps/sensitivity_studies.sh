@@ -13,10 +13,7 @@
 # and draws docs/figures/sensitivity/{obs_factor,prior_selection}.png; the Sobol' figures
 # are copied there. About 5 minutes on 2 idle cores with Numba's cache warm (15 minutes
 # when the machine is shared); WORKERS=N sets the worker processes.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-GS=${GAMMASWARM:-gammaswarm}
-PY=${PYTHON:-python}
+source "$(dirname "$0")/common.sh"
 WORKERS_ARG=()
 if [ -n "${WORKERS:-}" ]; then WORKERS_ARG=(--workers "$WORKERS"); fi
 mkdir -p results docs/figures/sensitivity

@@ -11,20 +11,10 @@
 # results/world_tables.md and writes the figures (PNG) and tables (CSV) into
 # docs/figures/worlds/. 9,648 runs; about 3 minutes on 2 shared cores once Numba's cache
 # is warm.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-GS=${GAMMASWARM:-gammaswarm}
-PY=${PYTHON:-python}
-mkdir -p results
+source "$(dirname "$0")/common.sh"
 
 SWEEPS="paper world_weibull world_weibull_samples world_swap world_noise"
-for name in $SWEEPS; do
-    if [ "${FRESH:-0}" = 1 ]; then rm -rf "results/$name"; fi
-    start=$(date +%s)
-    "$GS" sweep "sweeps/$name.toml" --out "results/$name" --quiet > "results/$name.log" 2>&1 \
-        || { cat "results/$name.log"; exit 1; }
-    echo "sweep $name: $(( $(date +%s) - start )) s"
-done
+run_sweeps $SWEEPS
 
 "$PY" sweeps/world_tables.py results docs/figures > results/world_tables.md
 echo "tables: results/world_tables.md"
