@@ -106,13 +106,13 @@ def _run_states(entropy: list[int], *key) -> np.ndarray:
         if np.ndim(c) == 0:
             cols += [np.full(n, w, np.uint64) for w in _words(c)]
         else:
-            c = np.asarray(c, dtype=object if max(np.max(c), 0) > _M32 else np.int64)
-            if c.dtype == object:   # two words in some rows: NumPy, one key at a time
-                rows = [tuple(int(np.broadcast_to(k, (n,))[j]) for k in key) for j in range(n)]
-                ent = entropy[0] if len(entropy) == 1 else list(entropy)
-                return _states(np.random.SeedSequence(ent, spawn_key=k) for k in rows)
+            c = np.asarray(c, dtype=np.int64)
             if c.size and c.min() < 0:
                 raise ValueError(f"spawn-key entries must be >= 0, got {c.min()}")
+            if c.size and c.max() > _M32:   # two words in some rows: NumPy, key by key
+                rows = zip(*(np.broadcast_to(k, (n,)).tolist() for k in key))
+                ent = entropy[0] if len(entropy) == 1 else list(entropy)
+                return _states(np.random.SeedSequence(ent, spawn_key=k) for k in rows)
             cols.append(c.astype(np.uint64))
     return _many_states(entropy, np.stack(cols, axis=1))
 
@@ -166,6 +166,8 @@ def world_generators(seed: int, rep: int, n_areas: int) -> list:
 
 def sense_generator(seed: int, point: int, rep: int) -> np.random.Generator:
     return np.random.default_rng(sense_seed_sequence(seed, point, rep))
+
+
 # --- the risk stream (docs/model.md, "Robots at risk") --------------------------------
 #
 # Breakdowns and damage draw from a stream of their own, seeded by (seed, rep) alone and
