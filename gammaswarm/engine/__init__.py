@@ -33,7 +33,8 @@ _STAMP = "gammaswarm-engine.hash"
 
 
 def _cache_paths():
-    """The directories where Numba's cache locators would keep the run loop's code."""
+    """The directories where Numba's cache locators would keep the run loop's code, in
+    Numba's order of preference (the first is the one it uses)."""
     from numba.core.caching import CacheImpl
 
     from . import kernel
@@ -56,7 +57,8 @@ def kernel_cached() -> bool:
 
     if kernel.run_reps.overloads:
         return True
-    return any(any(path.glob("kernel.run_reps-*.nbi")) for path in _cache_paths() if path.is_dir())
+    used = next(_cache_paths(), None)  # Numba uses the first locator that applies
+    return used is not None and used.is_dir() and any(used.glob("kernel.run_reps-*.nbi"))
 
 
 def _refresh_numba_cache() -> None:
