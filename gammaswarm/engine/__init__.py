@@ -39,7 +39,7 @@ def _cache_paths():
 
     from . import kernel
 
-    py_func = kernel.run_reps.py_func
+    py_func = kernel.run_reps
     for cls in CacheImpl._locator_classes:
         try:
             loc = cls.from_function(py_func, inspect.getfile(py_func))

@@ -25,7 +25,9 @@ def start(st, out, r, i, kp, tab):
         st.b[r, i, k] = kp.prior_b
         refresh_interval(st, r, i, k, tab, kp)
     st.phase[r, i] = NESTING
-    nest.enter(st, r, i, 0, -1, kp)
+    # nest.enter(st, r, i, 0, -1, kp) at tick 0 is nest.join: the run loop then compiles
+    # nest.enter once, for enter_nest
+    nest.join(st, r, i, 0, -1)
     if kp.sharing:
         nest.defer_sum(st, r, i, 0)
     stay = 1 + randint(st.rng[r], kp.init_wait_max)

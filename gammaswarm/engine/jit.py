@@ -4,16 +4,40 @@ Sub-steps are inlined into the run loop at Numba IR level, and compiled without 
 reference counting: they only index preallocated buffers, and the reference-count
 calls Numba would otherwise place around every buffer access cost more than the
 model's own arithmetic. A kernel compiled this way must not allocate arrays. The run
-loop hands its sub-steps references to its named tuples (ref.py), not copies.
+loop hands its sub-steps references to its named tuples (ref.py), not copies, and is
+compiled for the switches of a run (specialise.py).
 """
 
-from numba import njit
+from numba import njit, types
 
 #: decorator for sub-steps that take the state buffers (inlined into the run loop, so the
 #: buffers are not passed through calls)
 step = njit(cache=True, inline="always", _nrt=False)
-#: decorator for small leaf functions of scalars and single arrays (rng, heap, quantiles);
-#: LLVM inlines them where it pays, and Numba types them once instead of per call site
-leaf = njit(cache=True, _nrt=False)
-#: decorator for the per-repetition run loop; nogil lets threads run repetitions in parallel
-loop = njit(cache=True, nogil=True, _nrt=False)
+_leaf = njit(cache=True, _nrt=False)
+
+
+def leaf(fn):
+    """Decorator for small functions of scalars and single arrays (rng, heap, quantiles):
+    compiled once, shared by every run loop (LLVM inlines them where it pays).
+
+    Called from compiled code with a constant argument (``make_key(t, NESTING, ..)``),
+    Numba would compile a separate version for that constant's literal type: ~0.1 s of a
+    first run each. A leaf is compiled for the plain types instead (Literal[int] -> int64);
+    the constant still reaches LLVM, which inlines and folds it where that pays."""
+    disp = _leaf(fn)
+    plain = disp.get_call_template
+
+    def get_call_template(args, kws):
+        return plain(tuple(types.unliteral(a) for a in args),
+                     {k: types.unliteral(v) for k, v in kws.items()})
+
+    disp.get_call_template = get_call_template
+    return disp
+
+
+def spec_loop(fn):
+    """The decorator of the run loop (kernel._build): nogil, so threads run repetitions in
+    parallel, and compiled by specialise.Specialising (a run's switches folded in)."""
+    from .specialise import Specialising
+
+    return njit(fn, cache=True, nogil=True, _nrt=False, pipeline_class=Specialising)

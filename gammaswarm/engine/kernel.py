@@ -9,8 +9,9 @@ Repetitions are independent and run in parallel (threads over the nogil loop), e
 its own random streams and its own slice of every buffer.
 """
 
-from .jit import loop
+from .jit import spec_loop
 from .ref import ref
+from .specialise import switches
 
 from . import baseline, dmmd, failures, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
@@ -21,118 +22,145 @@ from .recording import TIMEOUT, log_event, terminated, write_row
 FALSE_ALARM = -2   # "area" of a false alarm in the run loop
 
 
-@loop
-def run_reps(todo, kp_, tab, st_, out_, rk_):
-    """Simulate each repetition listed in ``todo`` (indices into the batch's buffers) to
-    termination or max_ticks, one after another. It releases the GIL:
-    ``gammaswarm.engine.run_batch`` calls it from worker threads with a few repetitions at
-    a time (``run_on_threads``). The loop over repetitions is written here, in the one
-    compiled function: a separate compiled loop calling a compiled ``run_rep`` would
-    compile the whole run loop a second time into its own machine code (~3 s more)."""
-    kp, st, out, rk = ref(kp_), ref(st_), ref(out_), ref(rk_)  # ref.py: one copy each
-    for j in range(todo.shape[0]):
-        r = todo[j]
+def _build(SWITCHES):
+    """The run loop compiled for ``SWITCHES`` (specialise.switches)."""
 
-        N = kp.n_robots
-        K = kp.n_areas
-        B = kp.robot_bits
-        tally = st.scratch_i[r]
-        h = st.heap[r]
-        st.cnt[r, K] = N
-        for i in range(N):
-            if kp.controller == 0:
-                h[i] = baseline.start(st, out, r, i, kp, tab)
-            else:
-                h[i] = dmmd.start(st, out, r, i, kp, tab)
-        build_heap(h)
-        world.init(st, r, kp)
-        st.fa_tick[r] = world.NO_EVENT
-        rec = kp.record_every
-        next_row = 0
-        t_cur = 0
-        changed = False
-        reason = TIMEOUT
-        end = kp.max_ticks
-        tb = failures.next_breakdown(rk, r)
-        # the world's next event changes only when one is delivered: asked for then, not at
-        # every change of state (next_event applies due rate changes, so it is exact)
-        tw, kw = world.next_event(st, r, kp)
-        while True:
-            key = h[0]
-            t = key_tick(key, B)
-            te, ke = tw, kw
-            if kp.false_alarm_rate > 0.0 and st.fa_tick[r] < te:
-                te, ke = st.fa_tick[r], FALSE_ALARM
-            is_event = te < t
-            if is_event:
-                t = te
-            is_loss = tb <= t  # a tick's breakdowns come before its timers and events
-            if is_loss:
-                t = tb
-                is_event = False
-            if t > t_cur:
-                if changed:
-                    if st.cnt[r, K] == 0 and rk.n[r, 0] > 0 and out.all_decided_tick[r] < 0:
-                        out.all_decided_tick[r] = t_cur
-                    code = terminated(st, rk, r, kp)
-                    if code >= 0:
-                        reason = code
-                        end = t_cur
-                        break
-                    changed = False
-                t_cur = t
-            if t >= kp.max_ticks:
-                break
-            while next_row <= t:
-                write_row(st, out, rk, r, next_row, K)
-                next_row += rec
-            if st.n_pending[r] > 0 and (is_event or is_loss or t > st.pending_tick[r]
-                                        or key_phase(key, B) != RETURNING):
-                flush_pending(st, r, K)
-            if is_event:
-                if ke == FALSE_ALARM:
-                    sensing.false_alarm(st, out, r, t, kp)
-                    continue
-                if kp.rec_events:
-                    log_event(st, out, r, ke, t)
-                sensing.deliver_event(st, out, r, ke, t, kp)
-                world.advance(st, r, ke, kp)
-                tw, kw = world.next_event(st, r, kp)
-            if is_loss or (is_event and kp.damage_prob > 0.0):  # failures.py
-                changed |= failures.lose(st, rk, r, t, -1 if is_loss else ke, kp)
-                tb = failures.next_breakdown(rk, r)
-            if is_event or is_loss:
-                continue
-            i = key_robot(key, B)
-            phase = key_phase(key, B)
-            # the controller's transition, written out here rather than in a sub-step: every
-            # level of inlined calls re-processes all the code below it when compiling
-            if kp.controller == 0:
-                if phase == NESTING:
-                    new_key, ch = baseline.leave_nest(st, out, r, i, t, kp, tab, tally)
-                elif phase == MEASURING:
-                    new_key, ch = baseline.end_measuring(st, out, r, i, t, kp, tab)
-                elif phase == LEAVING:
-                    new_key, ch = baseline.arrive(st, out, r, i, t, kp, tab)
+    def run_reps(todo, kp_, tab, st_, out_, rk_):
+        """Simulate each repetition listed in ``todo`` (indices into the batch's buffers) to
+        termination or max_ticks, one after another. It releases the GIL:
+        ``gammaswarm.engine.run_batch`` calls it from worker threads with a few repetitions at
+        a time (``run_on_threads``). The loop over repetitions is written here, in the one
+        compiled function: a separate compiled loop calling a compiled ``run_rep`` would
+        compile the whole run loop a second time into its own machine code (~3 s more)."""
+        SWITCHES  # noqa: B018 -- the closure cell Numba's cache keys each loop by (specialise.py)
+        kp = ref(kp_)  # ref.py: one copy each; FoldSwitches knows kp by this line
+        st, out, rk = ref(st_), ref(out_), ref(rk_)
+        for j in range(todo.shape[0]):
+            r = todo[j]
+
+            N = kp.n_robots
+            K = kp.n_areas
+            B = kp.robot_bits
+            tally = st.scratch_i[r]
+            h = st.heap[r]
+            st.cnt[r, K] = N
+            for i in range(N):
+                if kp.controller == 0:
+                    h[i] = baseline.start(st, out, r, i, kp, tab)
                 else:
-                    new_key, ch = baseline.enter_nest(st, out, r, i, t, kp, tab)
-            elif phase == NESTING:
-                new_key, ch = dmmd.leave_nest(st, out, r, i, t, kp, tab, tally)
-            elif phase == MEASURING:
-                new_key, ch = dmmd.end_measuring(st, out, r, i, t, kp, tab)
-            elif phase == LEAVING:
-                new_key, ch = dmmd.arrive(st, out, r, i, t, kp, tab)
-            else:
-                new_key, ch = dmmd.enter_nest(st, out, r, i, t, kp, tab)
-            if kp.skip_margin > 0.0 and phase == NESTING and key_phase(new_key, B) == NESTING:
-                rk.out[r, 1] += 1  # a visit skipped (skip.py; failures.SKIPS)
-            out.n_changes[r] += 1
-            changed |= ch
-            replace_top(h, new_key)
-        while next_row < end:
-            write_row(st, out, rk, r, next_row, K)
-            next_row += rec
-        write_row(st, out, rk, r, end, K)
-        out.end_tick[r] = end
-        out.reason[r] = reason
+                    h[i] = dmmd.start(st, out, r, i, kp, tab)
+            build_heap(h)
+            world.init(st, r, kp)
+            st.fa_tick[r] = world.NO_EVENT
+            rec = kp.record_every
+            next_row = 0
+            t_cur = 0
+            changed = False
+            reason = TIMEOUT
+            end = kp.max_ticks
+            tb = failures.next_breakdown(rk, r)
+            # the world's next event changes only when one is delivered: asked for then, not at
+            # every change of state (next_event applies due rate changes, so it is exact)
+            tw, kw = world.NO_EVENT, -1
+            ask = True
+            while True:
+                if ask:  # one call site: the loop compiles next_event once
+                    tw, kw = world.next_event(st, r, kp)
+                    ask = False
+                key = h[0]
+                t = key_tick(key, B)
+                te, ke = tw, kw
+                if kp.false_alarm_rate > 0.0 and st.fa_tick[r] < te:
+                    te, ke = st.fa_tick[r], FALSE_ALARM
+                is_event = te < t
+                if is_event:
+                    t = te
+                is_loss = tb <= t  # a tick's breakdowns come before its timers and events
+                if is_loss:
+                    t = tb
+                    is_event = False
+                if t > t_cur:
+                    if changed:
+                        if st.cnt[r, K] == 0 and rk.n[r, 0] > 0 and out.all_decided_tick[r] < 0:
+                            out.all_decided_tick[r] = t_cur
+                        code = terminated(st, rk, r, kp)
+                        if code >= 0:
+                            reason = code
+                            end = t_cur
+                            break
+                        changed = False
+                    t_cur = t
+                if t >= kp.max_ticks:
+                    break
+                while next_row <= t:
+                    write_row(st, out, rk, r, next_row)
+                    next_row += rec
+                if kp.sharing and st.n_pending[r] > 0 and (is_event or is_loss or t > st.pending_tick[r]
+                                            or key_phase(key, B) != RETURNING):
+                    flush_pending(st, r, K)
+                if is_event:
+                    if kp.false_alarm_rate > 0.0 and ke == FALSE_ALARM:
+                        sensing.false_alarm(st, out, r, t, kp)
+                        continue
+                    if kp.rec_events:
+                        log_event(st, out, r, ke, t)
+                    sensing.deliver_event(st, out, r, ke, t, kp)
+                    world.advance(st, r, ke, kp)
+                    ask = True
+                if (kp.failure_rate > 0.0 and is_loss) or (is_event and kp.damage_prob > 0.0):
+                    changed |= failures.lose(st, rk, r, t, -1 if is_loss else ke, kp)
+                    tb = failures.next_breakdown(rk, r)
+                if is_event or is_loss:
+                    continue
+                i = key_robot(key, B)
+                phase = key_phase(key, B)
+                # the controller's transition, written out here rather than in a sub-step: every
+                # level of inlined calls re-processes all the code below it when compiling
+                if kp.controller == 0:
+                    if phase == NESTING:
+                        new_key, ch = baseline.leave_nest(st, out, r, i, t, kp, tab, tally)
+                    elif phase == MEASURING:
+                        new_key, ch = baseline.end_measuring(st, out, r, i, t, kp, tab)
+                    elif phase == LEAVING:
+                        new_key, ch = baseline.arrive(st, out, r, i, t, kp, tab)
+                    else:
+                        new_key, ch = baseline.enter_nest(st, out, r, i, t, kp, tab)
+                elif phase == NESTING:
+                    new_key, ch = dmmd.leave_nest(st, out, r, i, t, kp, tab, tally)
+                elif phase == MEASURING:
+                    new_key, ch = dmmd.end_measuring(st, out, r, i, t, kp, tab)
+                elif phase == LEAVING:
+                    new_key, ch = dmmd.arrive(st, out, r, i, t, kp, tab)
+                else:
+                    new_key, ch = dmmd.enter_nest(st, out, r, i, t, kp, tab)
+                if kp.skip_margin > 0.0 and phase == NESTING and key_phase(new_key, B) == NESTING:
+                    rk.out[r, 1] += 1  # a visit skipped (skip.py; failures.SKIPS)
+                out.n_changes[r] += 1
+                changed |= ch
+                replace_top(h, new_key)
+            while next_row < end:
+                write_row(st, out, rk, r, next_row)
+                next_row += rec
+            write_row(st, out, rk, r, end)
+            out.end_tick[r] = end
+            out.reason[r] = reason
 
+
+    return spec_loop(run_reps)
+
+
+_LOOPS: dict = {}
+
+
+def loop_for(kp):
+    """The compiled run loop for ``kp``'s switches (built on first use, cached on disk)."""
+    key = switches(kp)
+    fn = _LOOPS.get(key)
+    if fn is None:
+        fn = _LOOPS[key] = _build(key)
+    return fn
+
+
+def run_reps(todo, kp, tab, st, out, rk):
+    """Run the repetitions ``todo`` with the loop compiled for ``kp`` (see ``_build``)."""
+    return loop_for(kp)(todo, kp, tab, st, out, rk)

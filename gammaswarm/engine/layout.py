@@ -65,6 +65,9 @@ KernelParams = namedtuple("KernelParams", [
     "target_rule",     # TARGET_RULES
     "skip_margin",     # 0: never skip
     "never_tick",      # timer tick of a destroyed robot (past every tick simulated)
+    # switches the run loop is compiled for (specialise.py), beside the values above
+    "failure_rate",    # breakdowns per robot and tick (0: no breakdown is scheduled)
+    "n_rate_changes",  # rows of change_ticks
 ])
 
 State = namedtuple("State", [
@@ -186,6 +189,7 @@ def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False) -> Ker
         damage_prob=float(p.damage_prob), share_rule=SHARE_RULES[p.share_rule],
         target_rule=TARGET_RULES[p.target_rule], skip_margin=float(p.skip_margin),
         never_tick=2 * tick_cap,
+        failure_rate=float(p.failure_rate), n_rate_changes=len(p.rate_changes),
     )
 
 

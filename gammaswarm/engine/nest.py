@@ -33,6 +33,13 @@ def enter(st, r, i, t, op, kp):
         st.tally_base[r, i, k] = st.occ[r, k] - st.entries[r, k]
     if op >= 0:
         st.occ[r, op] += 1
+    join(st, r, i, t, op)
+
+
+@step
+def join(st, r, i, t, op):
+    """The part of ``enter`` that is all of it at tick 0 (robots undecided, nothing
+    broadcast yet, every tally 0): robot i joins the nest list."""
     st.bcast[r, i] = op
     st.nest_start[r, i] = t
     st.n_nest[r] = lists.add(st.nest_list[r], st.list_pos[r], st.n_nest[r], i)

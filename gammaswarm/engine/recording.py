@@ -1,22 +1,31 @@
 """Timeseries rows and the termination test, read off the per-opinion counts."""
 
-from .jit import step
+from .jit import leaf, step
 
 CONSENSUS, OPINION, TIMEOUT, EXTINCT = 0, 1, 2, 3  # result.REASONS
 
 
 @step
-def write_row(st, out, rk, r, tick, n_areas):
+def write_row(st, out, rk, r, tick):
     """Append (or, for the same tick, overwrite) a timeseries row with the current state."""
-    n = out.ts_len[r]
-    if n > 0 and out.ts_tick[r, n - 1] == tick:
+    lost = st.heap.shape[1] - rk.n[r, 0]  # robots lost so far (failures.py)
+    _row(out.ts_tick[r], out.ts_counts[r], out.ts_events[r], rk.ts_lost[r], out.ts_len, r,
+         st.cnt[r], tick, out.events_observed[r], lost)
+
+
+@leaf
+def _row(ts_tick, ts_counts, ts_events, ts_lost, ts_len, r, cnt, tick, events, lost):
+    # a leaf (compiled once for every run loop): rows are rare, and the loop writes them
+    # from three places
+    n = ts_len[r]
+    if n > 0 and ts_tick[n - 1] == tick:
         n -= 1
-    out.ts_tick[r, n] = tick
-    for k in range(n_areas + 1):
-        out.ts_counts[r, n, k] = st.cnt[r, k]
-    out.ts_events[r, n] = out.events_observed[r]
-    rk.ts_lost[r, n] = st.heap.shape[1] - rk.n[r, 0]  # robots lost so far (failures.py)
-    out.ts_len[r] = n + 1
+    ts_tick[n] = tick
+    for k in range(cnt.shape[0]):
+        ts_counts[n, k] = cnt[k]
+    ts_events[n] = events
+    ts_lost[n] = lost
+    ts_len[r] = n + 1
 
 
 @step

@@ -8,13 +8,13 @@ one stream per thread, which would make a repetition's result depend on scheduli
 import math
 
 import numpy as np
-from .jit import leaf
+from .jit import leaf, step
 
 _U = np.uint64
 _TWO53_INV = 1.0 / 9007199254740992.0
 
 
-@leaf
+@step
 def _rotl(x, k):
     return (x << _U(k)) | (x >> _U(64 - k))
 

@@ -1,0 +1,183 @@
+"""Compile the run loop for what a run uses: one loop per set of switches.
+
+Most of ``KernelParams`` are values (rates, priors, constants), but some are switches:
+the controller, sharing on or off, an extension at its off value (``message_loss = 0``).
+A loop compiled for every setting of every switch carries the code of both controllers
+and every extension, and takes 20-25 s to compile on a fresh cache. Compiled for one
+setting of the switches, it carries only the code that setting runs.
+
+How: :func:`loop_for` builds the run loop as a closure over ``SWITCHES`` (the switch
+values of a run, a tuple), one closure per distinct tuple. A compiler pass of this
+module (:class:`FoldSwitches`) replaces every read of a switch field of the run loop's
+``kp`` by the constant, and Numba's own dead-branch pruning then drops the code of the
+settings not taken, before the rest of compilation sees it. The pass runs twice: once
+before the sub-steps are inlined (so the other controller's sub-steps are never
+inlined at all) and once after (for the switches the sub-steps read themselves).
+
+Only what equals the run's value is folded, so the machine code computes exactly what
+the general loop computes: tables are bit for bit the same. A value-like field is
+folded only at its off value (``message_loss`` 0.0 when 0.0, else left a runtime value),
+so a sweep over message_loss > 0 uses one loop, not one per value.
+
+Numba caches a closure keyed by its cell contents, so every loop is cached on disk
+beside the others; a later process loads it in a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import types
+
+from numba.core import ir
+from numba.core.compiler import CompilerBase, DefaultPassBuilder
+from numba.core.compiler_machinery import FunctionPass, register_pass
+from numba.core.ir_utils import build_definitions, get_definition, guard
+from numba.core.untyped_passes import InlineInlinables, RewriteSemanticConstants
+
+__all__ = ["GROUPS", "switches", "folded", "FoldSwitches", "Specialising"]
+
+#: the controller: always folded (kernel.run_reps writes out both controllers' steps)
+CONTROLLER = "controller"
+#: groups of switches folded together, at their off values, when every switch of the
+#: group is off; when any is on, the whole group stays runtime values. A group is code
+#: that is large when on and often off together; grouping bounds the loops a sweep needs
+#: to 2 x 2 ** len(GROUPS) (values: the off value of each field)
+GROUPS = {
+    # the proposed rules on top of DMMD (dmmd_sharing*, dmmd_info_gain, dmmd_skip)
+    "rules": (("sharing", False), ("share_rule", 0), ("target_rule", 0), ("skip_margin", 0.0)),
+    # the hazard-world and robots-at-risk extensions
+    "extensions": (("message_loss", 0.0), ("damage_prob", 0.0), ("failure_rate", 0.0),
+                   ("false_alarm_rate", 0.0), ("detect_prob", 1.0), ("forget", 0.0),
+                   ("n_rate_changes", 0), ("estimator", 0), ("sep_distinct", False)),
+}
+
+
+def switches(kp) -> tuple:
+    """What the run loop for ``kp`` is compiled for: (controller, one bool per group:
+    all its switches off)."""
+    return (int(kp.controller),) + tuple(
+        all(getattr(kp, name) == off for name, off in fields) for fields in GROUPS.values())
+
+
+def folded(key: tuple) -> dict:
+    """field -> constant for the run loop compiled for ``key`` (see switches)."""
+    out = {CONTROLLER: key[0]}
+    for off, fields in zip(key[1:], GROUPS.values()):
+        if off:
+            out.update(fields)
+    return out
+
+
+def _closure_switches(func) -> dict:
+    if func is None:
+        return {}
+    names = func.__code__.co_freevars
+    if "SWITCHES" not in names or func.__closure__ is None:
+        return {}
+    return folded(func.__closure__[names.index("SWITCHES")].cell_contents)
+
+
+def _is_params_ref(func_ir, var) -> bool:
+    """Whether ``var`` is the run loop's ``kp = ref(kp_)`` (through any plain copies, as
+    the inliner binds a sub-step's ``kp`` argument)."""
+    d = guard(get_definition, func_ir, var)
+    if isinstance(d, ir.Arg) and d.name == "kp":  # a sub-step, before it is inlined
+        return True
+    if not (isinstance(d, ir.Expr) and d.op == "call" and len(d.args) == 1):
+        return False
+    f = guard(get_definition, func_ir, d.func)
+    a = guard(get_definition, func_ir, d.args[0])
+    return (isinstance(f, (ir.Global, ir.FreeVar)) and getattr(f.value, "__name__", "") == "ref"
+            and isinstance(a, ir.Arg) and a.name == "kp_")
+
+
+@register_pass(mutates_CFG=False, analysis_only=False)
+class FoldSwitches(FunctionPass):
+    """Replace reads of the run loop's switch fields by their values (module docstring)."""
+
+    _name = "gammaswarm_fold_switches"
+
+    def __init__(self):
+        FunctionPass.__init__(self)
+
+    def run_pass(self, state):
+        top = state.pipeline  # in a sub-step's passes: the run loop's compiler
+        consts = _closure_switches(top.state.func_id.func if top is not None else None)
+        if not consts:
+            return False
+        func_ir = state.func_ir
+        func_ir._definitions = build_definitions(func_ir.blocks)
+        changed = False
+        for block in func_ir.blocks.values():
+            for stmt in block.body:
+                if not (isinstance(stmt, ir.Assign) and isinstance(stmt.value, ir.Expr)):
+                    continue
+                e = stmt.value
+                if e.op != "getattr":
+                    continue
+                if e.attr in consts and _is_params_ref(func_ir, e.value):
+                    stmt.value = ir.Const(consts[e.attr], e.loc)
+                    changed = True
+                    continue
+                # a module's constant (``info_gain.INFO_GAIN``): Numba freezes it anyway,
+                # but prunes a branch on it only once it is a constant of the IR
+                m = guard(get_definition, func_ir, e.value)
+                if isinstance(m, (ir.Global, ir.FreeVar)) and isinstance(m.value, types.ModuleType):
+                    v = getattr(m.value, e.attr, None)
+                    if type(v) in (int, float, bool):
+                        stmt.value = ir.Const(v, e.loc)
+                        changed = True
+        if changed:
+            func_ir._definitions = build_definitions(func_ir.blocks)
+        return changed
+
+
+def _replace(pm, old, new):
+    """Put pass ``new`` in the place of ``old`` in PassManager ``pm``."""
+    pm.passes = [(new if cls is old else cls, desc) for cls, desc in pm.passes]
+
+
+def _untyped_folding(state):
+    """Numba's untyped passes for an inlined sub-step, switches folded before its
+    dead-branch prune (so a sub-step never inlines the code of a setting not taken)."""
+    pm = DefaultPassBuilder.define_untyped_pipeline(state)
+    pm.add_pass_after(FoldSwitches, RewriteSemanticConstants)
+    _replace(pm, InlineInlinables, InlineFolding)
+    return pm
+
+
+@register_pass(mutates_CFG=True, analysis_only=False)
+class InlineFolding(InlineInlinables):
+    """Numba's inlining, with sub-steps prepared by :func:`_untyped_folding`."""
+
+    _name = "gammaswarm_inline_folding"
+
+    def run_pass(self, state):
+        from numba.core import inline_closurecall as icc
+
+        plain = icc.InlineWorker
+
+        class Worker(plain):
+            def __init__(self, *args, **kwargs):
+                super().__init__(*args, **kwargs)
+                self._compiler_pipeline = _untyped_folding
+
+        # Numba's pass builds its InlineWorker from this module attribute; compiling holds
+        # Numba's global compiler lock, so no other compilation sees the swap
+        icc.InlineWorker = Worker
+        try:
+            return super().run_pass(state)
+        finally:
+            icc.InlineWorker = plain
+
+
+class Specialising(CompilerBase):
+    """Numba's nopython pipeline with :class:`FoldSwitches` before each dead-branch prune
+    of the untyped passes, in the run loop and in every sub-step it inlines."""
+
+    def define_pipelines(self):
+        pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        pm.add_pass_after(FoldSwitches, RewriteSemanticConstants)
+        _replace(pm, InlineInlinables, InlineFolding)
+        pm.add_pass_after(FoldSwitches, InlineFolding)
+        pm.finalize()
+        return [pm]
