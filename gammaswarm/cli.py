@@ -78,6 +78,7 @@ def run(
     Only the options you give override: --algorithm, --env, --preset, --termination and
     --max-ticks left out take the value of the named layers (preset < algorithm < env),
     then the defaults."""
+    from .engine import loop_key
     from .memory import check_run
     from .params import make_params
     from .result import check_writable
@@ -92,7 +93,7 @@ def run(
             raise OutputError(f"{out_dir} already holds {', '.join(existing)}/; choose another --out")
     record = dict(samples=samples, robots=robots, events=events)
     check_run(params, reps, block=RUN_BLOCK, **record)
-    if not quiet and sys.stderr.isatty() and (note := compile_note()):
+    if not quiet and sys.stderr.isatty() and (note := compile_note([loop_key(params)])):
         typer.echo(f"note: {note}", err=True)
     res = _simulate_with_progress(params, reps, seed, record, quiet)
     if out_dir is not None:

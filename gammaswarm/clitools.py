@@ -229,16 +229,17 @@ def out_path(value: str | None, option: str = "--out"):
 # --- output ------------------------------------------------------------------------------
 
 #: what a first run on a fresh Numba cache is told (clitools.compile_note)
-COMPILE_NOTE = ("compiling the engine: the first run with this Numba cache takes 20-25 s on 2 "
-                "cores; later runs start at once")
+COMPILE_NOTE = ("compiling the engine for this configuration: 10-15 s on 2 cores the first "
+                "time, once per kind of run (docs/architecture.md); later runs start at once")
 
 
-def compile_note() -> str | None:
-    """``COMPILE_NOTE`` if this process would compile the run loop (nothing in Numba's
-    cache), else None: a terminal user should not stare at a silent first run."""
+def compile_note(keys=None) -> str | None:
+    """``COMPILE_NOTE`` if this process would compile a run loop for ``keys``
+    (engine.loop_key values; nothing in Numba's cache), else None: a terminal user should
+    not stare at a silent first run."""
     from .engine import kernel_cached
 
-    return None if kernel_cached() else COMPILE_NOTE
+    return None if kernel_cached(keys) else COMPILE_NOTE
 
 
 def make_console(stderr: bool = False):

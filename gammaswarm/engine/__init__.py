@@ -18,7 +18,7 @@ import hashlib
 import inspect
 from pathlib import Path
 
-from ..params import Params
+from ..params import Params, make_params
 from ..result import RepRecord
 from ..seeding import rep_states, risk_states, sense_states, world_states
 from ..system import usable_cores
@@ -27,7 +27,7 @@ from .layout import (allocate_output, allocate_risk, allocate_state, event_capac
                      sample_capacity_guess)
 from .quantile import run_tables
 
-__all__ = ["run_batch", "kernel_cached"]
+__all__ = ["run_batch", "kernel_cached", "loop_key"]
 
 _STAMP = "gammaswarm-engine.hash"
 
@@ -50,15 +50,50 @@ def _cache_paths():
             yield path
 
 
-def kernel_cached() -> bool:
-    """Whether the run loop is compiled already: loaded in this process, or in Numba's
-    cache (then a first run only loads it). The CLI says so when it is not."""
+# the fields of Params that decide a run's loop (specialise.GROUPS, via kernel_params);
+# tests/test_specialise.py holds loop_key to switches(kernel_params(p)) for every scenario
+_LOOP_FIELDS = ("algorithm", "share_rule", "target_rule", "skip_margin", "message_loss",
+                "damage_prob", "failure_rate", "false_alarm_rate", "detect_prob", "forget",
+                "rate_changes", "estimator", "separation_level", "ci_level")
+_LOOP_KEYS: dict = {}
+
+
+def loop_key(p: Params) -> tuple:
+    """The key of the run loop that runs ``p`` (specialise.switches), memoised on the
+    few parameters it depends on (a sweep asks for every design point)."""
+    from operator import attrgetter
+
+    from .specialise import switches
+
+    fields = attrgetter(*_LOOP_FIELDS)(p)
+    key = _LOOP_KEYS.get(fields)
+    if key is None:
+        key = _LOOP_KEYS[fields] = switches(kernel_params(p, rec_samples=False))
+    return key
+
+
+def _marker(key: tuple) -> Path | None:
+    """A file beside Numba's cache saying the loop for ``key`` is compiled there."""
+    used = next(_cache_paths(), None)  # Numba uses the first locator that applies
+    return None if used is None else used / f"kernel.loop-{'-'.join(str(int(v)) for v in key)}.ok"
+
+
+def kernel_cached(keys=None) -> bool:
+    """Whether the run loops for ``keys`` (loop_key values; default: dmmd's) are
+    compiled already: loaded in this process, or in Numba's cache (then a first run
+    only loads them). The CLI says so when they are not."""
     from . import kernel
 
-    if kernel.run_reps.overloads:
-        return True
-    used = next(_cache_paths(), None)  # Numba uses the first locator that applies
-    return used is not None and used.is_dir() and any(used.glob("kernel.run_reps-*.nbi"))
+    if keys is None:
+        keys = [loop_key(make_params({}))]
+    for key in keys:
+        fn = kernel._LOOPS.get(tuple(key))
+        if fn is not None and fn.overloads:
+            continue
+        marker = _marker(tuple(key))
+        if marker is None or not marker.exists():
+            return False
+    return True
 
 
 def _refresh_numba_cache() -> None:
@@ -79,7 +114,7 @@ def _refresh_numba_cache() -> None:
                 continue
             if path.is_dir():
                 for f in path.iterdir():
-                    if f.suffix in (".nbi", ".nbc") and f.name.split(".")[0] in modules:
+                    if f.suffix in (".nbi", ".nbc", ".ok") and f.name.split(".")[0] in modules:
                         f.unlink(missing_ok=True)
             path.mkdir(parents=True, exist_ok=True)
             stamp.write_text(digest)
@@ -106,14 +141,28 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
     st = allocate_state(p, reps, *streams)
     out = allocate_output(p, reps, capacity, event_capacity)
     rk = allocate_risk(p, reps, risk)
-    from .kernel import run_reps
+    from .kernel import loop_for
+    from .specialise import switches
 
     tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    run_on_threads(lambda todo: run_reps(todo, kp, tab, st, out, rk), blocks)
+    loop = loop_for(kp)
+    fresh = not loop.overloads
+    run_on_threads(lambda todo: loop(todo, kp, tab, st, out, rk), blocks)
+    if fresh:  # compiled (or loaded) now: in Numba's cache from here on
+        _mark_cached(switches(kp))
     return st, out, rk
+
+
+def _mark_cached(key: tuple) -> None:
+    marker = _marker(key)
+    try:
+        if marker is not None and marker.parent.is_dir() and any(marker.parent.glob("kernel.*.nbi")):
+            marker.touch()
+    except OSError:  # a read-only cache: Numba cannot keep the loop there either
+        pass
 
 
 def run_on_threads(run, blocks: list, poll_s: float = 0.1, call_s: float = 0.01) -> None:

@@ -7,11 +7,16 @@ within a tick"). A
 10^7-tick run has ~10^5 changes, so cost scales with changes, never with ticks.
 Repetitions are independent and run in parallel (threads over the nogil loop), each with
 its own random streams and its own slice of every buffer.
+
+The loop is compiled once per key of ``specialise.switches`` (the controller, and which
+groups of switches are all off), with those switches folded in: :func:`loop_for`.
 """
+
+import threading
 
 from .jit import spec_loop
 from .ref import ref
-from .specialise import switches
+from .specialise import folded, switches
 
 from . import baseline, dmmd, failures, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
@@ -23,7 +28,7 @@ FALSE_ALARM = -2   # "area" of a false alarm in the run loop
 
 
 def _build(SWITCHES):
-    """The run loop compiled for ``SWITCHES`` (specialise.switches)."""
+    """The run loop for the key ``SWITCHES`` (specialise.switches), not yet compiled."""
 
     def run_reps(todo, kp_, tab, st_, out_, rk_):
         """Simulate each repetition listed in ``todo`` (indices into the batch's buffers) to
@@ -32,8 +37,8 @@ def _build(SWITCHES):
         a time (``run_on_threads``). The loop over repetitions is written here, in the one
         compiled function: a separate compiled loop calling a compiled ``run_rep`` would
         compile the whole run loop a second time into its own machine code (~3 s more)."""
-        SWITCHES  # noqa: B018 -- the closure cell Numba's cache keys each loop by (specialise.py)
-        kp = ref(kp_)  # ref.py: one copy each; FoldSwitches knows kp by this line
+        SWITCHES  # noqa: B018 -- the closure's cell: Numba's cache keys each loop by it
+        kp = ref(kp_)  # ref.py: one copy each; specialise.FoldSwitches knows kp by this line
         st, out, rk = ref(st_), ref(out_), ref(rk_)
         for j in range(todo.shape[0]):
             r = todo[j]
@@ -145,22 +150,32 @@ def _build(SWITCHES):
             out.end_tick[r] = end
             out.reason[r] = reason
 
-
     return spec_loop(run_reps)
 
 
 _LOOPS: dict = {}
+_LOCK = threading.Lock()
 
 
-def loop_for(kp):
-    """The compiled run loop for ``kp``'s switches (built on first use, cached on disk)."""
-    key = switches(kp)
-    fn = _LOOPS.get(key)
-    if fn is None:
-        fn = _LOOPS[key] = _build(key)
+def loop_for(kp, key: tuple | None = None):
+    """The run loop for ``kp`` (compiled, or loaded from Numba's cache, at its first
+    call). ``key`` forces another loop: any key whose folded switches equal kp's gives
+    the same results, e.g. ``(kp.controller, False, False)``, where nothing but the
+    controller is folded."""
+    if key is None:
+        key = switches(kp)
+    else:
+        key = tuple(key)
+        wrong = [f for f, v in folded(key).items() if getattr(kp, f) != v]
+        if wrong:
+            raise ValueError(f"loop {key} folds {', '.join(wrong)} to values this run does not have")
+    with _LOCK:
+        fn = _LOOPS.get(key)
+        if fn is None:
+            fn = _LOOPS[key] = _build(key)
     return fn
 
 
 def run_reps(todo, kp, tab, st, out, rk):
-    """Run the repetitions ``todo`` with the loop compiled for ``kp`` (see ``_build``)."""
+    """Run the repetitions ``todo`` with the loop for ``kp`` (see ``_build``)."""
     return loop_for(kp)(todo, kp, tab, st, out, rk)

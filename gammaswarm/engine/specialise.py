@@ -1,26 +1,30 @@
-"""Compile the run loop for what a run uses: one loop per set of switches.
+"""Compile the run loop for what a run uses.
 
 Most of ``KernelParams`` are values (rates, priors, constants), but some are switches:
 the controller, sharing on or off, an extension at its off value (``message_loss = 0``).
-A loop compiled for every setting of every switch carries the code of both controllers
-and every extension, and takes 20-25 s to compile on a fresh cache. Compiled for one
-setting of the switches, it carries only the code that setting runs.
+One loop for every setting of every switch carries the code of both controllers and of
+every extension, and took 25-30 s to compile on a fresh cache. A loop compiled for one
+controller, with the switches it does not use folded away, carries only the code a run
+executes: dmmd's first run compiles in under 10 s.
 
-How: :func:`loop_for` builds the run loop as a closure over ``SWITCHES`` (the switch
-values of a run, a tuple), one closure per distinct tuple. A compiler pass of this
-module (:class:`FoldSwitches`) replaces every read of a switch field of the run loop's
-``kp`` by the constant, and Numba's own dead-branch pruning then drops the code of the
-settings not taken, before the rest of compilation sees it. The pass runs twice: once
-before the sub-steps are inlined (so the other controller's sub-steps are never
-inlined at all) and once after (for the switches the sub-steps read themselves).
+Which loops (:func:`switches`): one per controller and per on/off state of each group of
+:data:`GROUPS`. A group whose switches are all off is folded to those constants; a group
+with any switch on stays runtime values (exactly the general loop's code for it). So a
+sweep needs at most 2 x 2**len(GROUPS) = 8 loops however many values it tries, and the
+paper's algorithms with nothing else switched on need two (baseline; every DMMD variant
+without the proposed rules: dmmd, dmmd_high_prior) plus one for the rules.
 
-Only what equals the run's value is folded, so the machine code computes exactly what
-the general loop computes: tables are bit for bit the same. A value-like field is
-folded only at its off value (``message_loss`` 0.0 when 0.0, else left a runtime value),
-so a sweep over message_loss > 0 uses one loop, not one per value.
+How: ``kernel._build(SWITCHES)`` makes the run loop a closure over its key, and
+:class:`Specialising` compiles it with :class:`FoldSwitches`, a pass that replaces every
+read of a folded field of the run loop's ``kp`` by its value, before each of Numba's
+dead-branch prunes: once in the run loop before its sub-steps are inlined (the other
+controller's sub-steps are then never inlined), and in every sub-step before it inlines
+its own (:class:`InlineFolding`). Numba's pruning does the rest. Only values equal to
+the run's are folded, so a specialised loop computes exactly what the general one does:
+tables are bit for bit the same (tests/test_specialise.py, and the golden tables).
 
-Numba caches a closure keyed by its cell contents, so every loop is cached on disk
-beside the others; a later process loads it in a fraction of a second.
+Numba's cache keys a closure by its cell contents, so each loop is cached on disk beside
+the others, and a later process loads the one it needs in a fraction of a second.
 """
 
 from __future__ import annotations

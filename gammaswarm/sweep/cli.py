@@ -98,7 +98,7 @@ class RichReporter:
 
         self.console = make_console(stderr=True)
         if "local" in backend or backend == "this process":
-            notes = [*notes, *filter(None, [compile_note()])]
+            notes = [*notes, *filter(None, [compile_note(spec.loops)])]
         for note in notes:
             self.console.print(f"note: {note}", markup=False)
         self.console.print(_header(spec, out, backend, tasks_total, tasks_done), markup=False)

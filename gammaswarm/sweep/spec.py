@@ -147,6 +147,7 @@ class SweepSpec:
     rep_peak: int = 0        # bytes one repetition of the hungriest point needs (memory.py)
     rep_peak_point: int = 0  # that point
     rep_tables: int = 0      # bytes of the largest repetition's result tables
+    loops: tuple = ()        # keys of the run loops the points need (engine.loop_key)
 
     @property
     def n_runs(self) -> int:
@@ -262,6 +263,7 @@ def _validate_points(spec: SweepSpec) -> dict:
     """One pass over every design point (none is kept): its parameters through
     ``make_params`` and the engine's limits, the spec hash, the most areas and the
     memory of the hungriest repetition."""
+    from ..engine import loop_key
     from ..engine.layout import kernel_params
     from ..memory import _signature, rep_memory
 
@@ -277,6 +279,7 @@ def _validate_points(spec: SweepSpec) -> dict:
     get_all = attrgetter(*names)
     max_areas, peak, peak_point, tables = 0, -1, 0, 0
     seen: set = set()
+    loops: set = set()
     for index in range(len(design)):
         overrides = design.overrides(index)
         try:
@@ -286,6 +289,8 @@ def _validate_points(spec: SweepSpec) -> dict:
                 if spec.engine == "fast":
                     kernel_params(params, rec_samples=samples, rec_events=events)  # 63-bit timer keys
                 seen.add(signature)
+            if spec.engine == "fast":
+                loops.add(loop_key(params))
         except ConfigError as e:
             raise ConfigError(f"design point {index} ({design_label(overrides)}): {e}") from None
         values = dict(zip(names, get_all(params)))
@@ -299,7 +304,7 @@ def _validate_points(spec: SweepSpec) -> dict:
         tables = max(tables, m.tables)
     digest.update(("]," + tail[1:]).encode())
     return {"hash": digest.hexdigest(), "max_areas": max_areas, "rep_peak": peak,
-            "rep_peak_point": peak_point, "rep_tables": tables}
+            "rep_peak_point": peak_point, "rep_tables": tables, "loops": tuple(sorted(loops))}
 
 
 # --- parts -------------------------------------------------------------------------

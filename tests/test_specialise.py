@@ -1,0 +1,158 @@
+"""The run loop compiled per key (engine/specialise.py): which loop a run gets, that the
+folding pass folds what it should and nothing else, and that a specialised loop gives
+exactly the tables of the loop where nothing but the controller is folded."""
+
+from __future__ import annotations
+
+import sys
+from collections import namedtuple
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numba import njit
+
+import gammaswarm as gs
+from gammaswarm.algorithms import ALGORITHMS
+from gammaswarm.engine import kernel, layout, loop_key, quantile
+from gammaswarm.engine.failures import breakdown_schedule
+from gammaswarm.engine.jit import step
+from gammaswarm.engine.ref import ref
+from gammaswarm.engine.specialise import GROUPS, Specialising, folded, switches
+from gammaswarm.params import ConfigError, make_params
+from gammaswarm.seeding import rep_states, sense_states, world_states
+
+sys.path.insert(0, str(Path(__file__).parent))
+from scenarios import SCENARIOS  # noqa: E402
+
+# ----- which loop ----------------------------------------------------------------------
+
+EXTENSION_SETTINGS = [{}, dict(message_loss=0.2), dict(damage_prob=0.01), dict(failure_rate=1e-6),
+                      dict(detect_prob=0.9), dict(false_alarm_rate=1e-4), dict(forget=0.01),
+                      dict(rate_changes=[[100, 0.01, 0.02]]), dict(estimator="exposure"),
+                      dict(separation_level=0.5), dict(skip_margin=0.1), dict(target_rule="info_gain"),
+                      dict(share_rule="confidence"), dict(hazard="weibull", weibull_shape=2.0)]
+
+
+@pytest.mark.parametrize("over", EXTENSION_SETTINGS, ids=lambda o: ",".join(o) or "defaults")
+def test_loop_key_is_the_kernel_params_switches(over):
+    """engine.loop_key memoises on a few Params fields: it must agree with the key of the
+    full KernelParams for every algorithm, scenario and extension."""
+    checked = 0
+    for name, sc in SCENARIOS.items():
+        for alg in ALGORITHMS:
+            try:
+                p = make_params(sc | {"algorithm": alg} | over)
+            except ConfigError:  # e.g. skip_margin with the baseline
+                continue
+            assert loop_key(p) == switches(layout.kernel_params(p, rec_samples=False)), (name, alg)
+            checked += 1
+    assert checked >= 50
+
+
+def test_the_paper_algorithms_need_three_loops():
+    keys = {alg: loop_key(make_params(algorithm=alg)) for alg in ALGORITHMS}
+    assert keys["dmmd"] == keys["dmmd_high_prior"] == (1, True, True)
+    assert keys["baseline"] == (0, True, True)
+    for alg in ("dmmd_sharing", "dmmd_sharing_weighted", "dmmd_info_gain", "dmmd_skip"):
+        assert keys[alg] == (1, False, True), alg
+    # any extension switched on keeps its whole group a runtime value, whatever its value
+    assert loop_key(make_params(algorithm="dmmd", message_loss=0.1)) == (1, True, False)
+    assert loop_key(make_params(algorithm="dmmd", message_loss=0.7)) == (1, True, False)
+    # a Weibull world is a value of the gap draw, not a switch: same loop as Poisson
+    assert loop_key(make_params(algorithm="dmmd", hazard="weibull", weibull_shape=0.5)) == (1, True, True)
+
+
+def test_folded_constants_are_the_off_values():
+    assert folded((1, False, False)) == {"controller": 1}
+    f = folded((0, True, True))
+    assert f["controller"] == 0 and f["sharing"] is False and f["detect_prob"] == 1.0
+    assert set(f) == {"controller"} | {n for fields in GROUPS.values() for n, _ in fields}
+
+
+def test_a_key_that_folds_other_values_is_refused():
+    kp = layout.kernel_params(make_params(algorithm="dmmd", message_loss=0.3), rec_samples=False)
+    with pytest.raises(ValueError, match="message_loss"):
+        kernel.loop_for(kp, (1, True, True))
+    with pytest.raises(ValueError, match="controller"):
+        kernel.loop_for(kp, (0, False, False))
+
+
+# ----- the folding pass on a toy loop ---------------------------------------------------
+
+Toy = namedtuple("Toy", ["controller", "sharing", "message_loss", "n_areas"])
+
+
+@step
+def _toy_step(kp):
+    # a sub-step reads switches of its own: folded before the loop inlines it
+    if kp.sharing:
+        return 10
+    return 20
+
+
+def _toy(SWITCHES):
+    def toy(kp_):
+        SWITCHES  # noqa: B018
+        kp = ref(kp_)
+        x = 1 if kp.controller == 0 else 2
+        if kp.message_loss > 0.0:
+            x += 100
+        return x + _toy_step(kp) + kp.n_areas
+    return njit(toy, _nrt=False, pipeline_class=Specialising)
+
+
+def test_fold_switches_replaces_reads_by_the_keys_constants():
+    """A kp that disagrees with the key shows what was folded: folded fields answer with
+    the key's constants, the others (n_areas, and every field of a group left on) with
+    the tuple's own values."""
+    lying = Toy(controller=0, sharing=True, message_loss=0.5, n_areas=3)
+    # nothing but the controller folded: the tuple's values decide
+    assert _toy((1, False, False))(lying) == 2 + 100 + 10 + 3
+    # both groups folded at their off values (sharing False, message_loss 0.0)
+    assert _toy((1, True, True))(lying) == 2 + 20 + 3
+    assert _toy((0, True, True))(lying) == 1 + 20 + 3
+    # only the rules group (sharing) folded
+    assert _toy((1, True, False))(lying) == 2 + 100 + 20 + 3
+
+
+# ----- specialised loops compute what the general loop computes -------------------------
+
+def _buffers(p, reps, seed):
+    streams = (rep_states(seed, 0, 0, reps), world_states(seed, 0, reps, p.n_areas),
+               sense_states(seed, 0, 0, reps))
+    st = layout.allocate_state(p, reps, *streams)
+    out = layout.allocate_output(p, reps, 0)
+    risk = (np.zeros((reps, 4), np.uint64), *breakdown_schedule(p, seed, 0, reps))
+    rk = layout.allocate_risk(p, reps, risk)
+    return st, out, rk
+
+
+@pytest.mark.parametrize("name,alg", [("dmmd_easy", "dmmd"), ("sharing_difficult", "dmmd_sharing"),
+                                      ("baseline_easy", "baseline")])
+def test_specialised_loop_gives_the_general_loops_buffers(name, alg):
+    """Bit for bit, every state and output buffer: the run's own loop against the loop
+    where only the controller is folded (every other switch read at run time)."""
+    p = make_params(SCENARIOS[name] | {"algorithm": alg, "max_ticks": 30_000})
+    kp = layout.kernel_params(p, rec_samples=False)
+    tab = quantile.run_tables(p.ci_level, p.separation_level)
+    reps = 6
+    runs = []
+    for key in (switches(kp), (kp.controller, False, False)):
+        st, out, rk = _buffers(p, reps, seed=4)
+        kernel.loop_for(kp, key)(np.arange(reps, dtype=np.int64), kp, tab, st, out, rk)
+        runs.append((st, out, rk))
+    (s1, o1, r1), (s2, o2, r2) = runs
+    assert switches(kp) != (kp.controller, False, False)
+    for a, b in ((s1, s2), (o1, o2), (r1, r2)):
+        for f in a._fields:
+            x, y = getattr(a, f), getattr(b, f)
+            assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), f  # baseline: a, b NaN
+    assert o1.n_changes.sum() > 100  # the runs did something
+
+
+def test_a_run_uses_and_caches_its_own_loop():
+    gs.simulate(algorithm="dmmd_high_prior", reps=1, max_ticks=1_000)
+    kp = layout.kernel_params(make_params(algorithm="dmmd_high_prior"), rec_samples=False)
+    assert kernel.loop_for(kp).overloads
+    assert gs.engine.kernel_cached([switches(kp)])
