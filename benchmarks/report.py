@@ -205,9 +205,16 @@ def evaluate_targets(results: dict) -> list[dict]:
     facts = (f"fresh NUMBA_CACHE_DIR; process start to exit running {', '.join(c['algorithms'])} "
              f"({c['reps']} reps x {_e(c['ticks'])} ticks each): import {_s(c['cold_import_s'])}, "
              f"first simulate {_s(c['cold_first_call_s'])}" if _ok(c) else _why_not(c))
-    row("first_run", "first run incl. Numba compilation (fresh cache, new process)", "< 20 s",
-        c["cold_process_s"] if _ok(c) else None, 20.0, "max", facts,
+    row("first_run", "every algorithm's first run incl. Numba compilation (fresh cache, one new "
+        "process)", "< 20 s", c["cold_process_s"] if _ok(c) else None, 20.0, "max", facts,
         _s(c["cold_process_s"]) if _ok(c) else None)
+    first = c["algorithms"][0] if _ok(c) else "dmmd"
+    facts = (f"first simulate of a fresh-cache process, `{first}` ({c['reps']} reps x {_e(c['ticks'])} "
+             f"ticks), compiling its run loop and the leaf functions; process start to the end of it "
+             f"{_s(c['cold_import_s'] + c['cold_first_call_s'])}" if _ok(c) else _why_not(c))
+    row("first_dmmd", f"a new user's first `{first}` run: its compilation (fresh cache)", "< 10 s",
+        c["cold_first_call_s"] if _ok(c) else None, 10.0, "max", facts,
+        _s(c["cold_first_call_s"]) if _ok(c) else None)
 
     # 6. cache reuse
     reuse = None

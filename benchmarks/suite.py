@@ -53,7 +53,10 @@ SIZES: dict[str, dict[str, Any]] = {
             "ticks": {"values": [10**5, 10**6, 10**7, 10**8], "reps": 8, "robots": 50, "areas": 2},
             "areas": {"values": [2, 4, 8, 16], "reps": 8, "robots": 50, "ticks": 10**7},
         },
-        "compile": {"repeats": 3, "reps": 2, "ticks": 10**5, "algorithms": list(ALGORITHMS),
+        # dmmd first: its first simulate is a new user's first run (issue 12: < 10 s); the
+        # process, every algorithm after it, is the full set (< 20 s)
+        "compile": {"repeats": 3, "reps": 2, "ticks": 10**5,
+                    "algorithms": ["dmmd"] + [a for a in ALGORITHMS if a != "dmmd"],
                     "timeout_s": 600, "fresh_cache": True, "budget_s": 240},
         "baselines": {"repeats": 3, "numpy_reps": 64, "robots": 50, "numpy_ticks": 10**5,
                       "naive_ticks": 2 * 10**4, "python_ticks": 2 * 10**5, "horizon": 10**7,

@@ -131,19 +131,21 @@ def _buffers(p, reps, seed):
 @pytest.mark.parametrize("name,alg", [("dmmd_easy", "dmmd"), ("sharing_difficult", "dmmd_sharing"),
                                       ("baseline_easy", "baseline")])
 def test_specialised_loop_gives_the_general_loops_buffers(name, alg):
-    """Bit for bit, every state and output buffer: the run's own loop against the loop
-    where only the controller is folded (every other switch read at run time)."""
+    """Bit for bit, every state and output buffer: the run's own loop against its
+    controller's loop with every group a runtime value (the baseline has no rules, so
+    its rules group is always folded: that loop is the one runs with extensions use)."""
     p = make_params(SCENARIOS[name] | {"algorithm": alg, "max_ticks": 30_000})
     kp = layout.kernel_params(p, rec_samples=False)
     tab = quantile.run_tables(p.ci_level, p.separation_level)
     reps = 6
     runs = []
-    for key in (switches(kp), (kp.controller, False, False)):
+    general = (kp.controller, kp.controller == 0, False)
+    for key in (switches(kp), general):
         st, out, rk = _buffers(p, reps, seed=4)
         kernel.loop_for(kp, key)(np.arange(reps, dtype=np.int64), kp, tab, st, out, rk)
         runs.append((st, out, rk))
     (s1, o1, r1), (s2, o2, r2) = runs
-    assert switches(kp) != (kp.controller, False, False)
+    assert switches(kp) != general
     for a, b in ((s1, s2), (o1, o2), (r1, r2)):
         for f in a._fields:
             x, y = getattr(a, f), getattr(b, f)
