@@ -23,12 +23,14 @@ EXPLANATIONS: dict[str, str] = {
         "(the facts column) would have to fall by the ratio shown; what remains per change "
         "is the heap update, the random draws and the buffer writes the model needs."),
     "first_run": (
-        "Why: Numba compiles one run loop with every sub-step of both controllers and every "
-        "extension inlined; about 17 s of it is that one function (Numba's inliner copying "
-        "IR, typing, lowering, LLVM) and 3-4 s the leaf functions. Passing the run loop's "
-        "named tuples by reference (engine/ref.py), one level of inlining less and no "
-        "compiled loop over repetitions cut it from 64 s (docs/architecture.md); the cache "
-        "makes every later process start in ~0.5 s."),
+        "Why: the seven algorithms need three run loops (engine/specialise.py: the baseline; "
+        "dmmd and dmmd_high_prior; the proposed rules), compiled one after another in one "
+        "process: ~8 s for dmmd's (with the leaf functions every loop shares), 4-5 s for the "
+        "baseline's and 10-12 s for the rules' loop, which carries sharing, weighted sharing, "
+        "information gain and skipping. One loop for everything took 25-31 s before; what each "
+        "loop costs is Numba typing and lowering it and LLVM compiling it, in proportion to "
+        "its code (docs/architecture.md). A sweep's local workers compile the loops they need "
+        "side by side, and the cache makes every later process start in ~0.5 s."),
 }
 
 COMMAND = "python -m benchmarks"
