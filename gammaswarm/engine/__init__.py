@@ -72,10 +72,10 @@ def loop_key(p: Params) -> tuple:
     return key
 
 
-def _marker(key: tuple) -> Path | None:
-    """A file beside Numba's cache saying the loop for ``key`` is compiled there."""
-    used = next(_cache_paths(), None)  # Numba uses the first locator that applies
-    return None if used is None else used / f"kernel.loop-{'-'.join(str(int(v)) for v in key)}.ok"
+def _marker(key: tuple, cache: Path | None) -> Path | None:
+    """A file in Numba's cache directory ``cache`` (the first of ``_cache_paths``: the one
+    Numba uses) saying the loop for ``key`` is compiled there."""
+    return None if cache is None else cache / f"kernel.loop-{'-'.join(str(int(v)) for v in key)}.ok"
 
 
 def kernel_cached(keys=None) -> bool:
@@ -86,11 +86,12 @@ def kernel_cached(keys=None) -> bool:
 
     if keys is None:
         keys = [loop_key(make_params({}))]
+    cache = next(_cache_paths(), None)
     for key in keys:
         fn = kernel._LOOPS.get(tuple(key))
         if fn is not None and fn.overloads:
             continue
-        marker = _marker(tuple(key))
+        marker = _marker(tuple(key), cache)
         if marker is None or not marker.exists():
             return False
     return True
@@ -144,20 +145,24 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
     from .kernel import loop_for
     from .specialise import switches
 
+    key = switches(kp)
     tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    loop = loop_for(kp)
-    fresh = not loop.overloads
+    loop = loop_for(kp, key)
     run_on_threads(lambda todo: loop(todo, kp, tab, st, out, rk), blocks)
-    if fresh:  # compiled (or loaded) now: in Numba's cache from here on
-        _mark_cached(switches(kp))
+    if key not in _MARKED:  # compiled or loaded by now, whoever called it first
+        _mark_cached(key)
     return st, out, rk
 
 
+_MARKED: set = set()   # loops this process has marked (or tried to) as in Numba's cache
+
+
 def _mark_cached(key: tuple) -> None:
-    marker = _marker(key)
+    _MARKED.add(key)  # once per process: a cache that cannot be written stays so
+    marker = _marker(key, next(_cache_paths(), None))
     try:
         if marker is not None and marker.parent.is_dir() and any(marker.parent.glob("kernel.*.nbi")):
             marker.touch()

@@ -159,16 +159,13 @@ _LOCK = threading.Lock()
 
 def loop_for(kp, key: tuple | None = None):
     """The run loop for ``kp`` (compiled, or loaded from Numba's cache, at its first
-    call). ``key`` forces another loop: any key whose folded switches equal kp's gives
-    the same results, e.g. ``(kp.controller, False, False)``, where nothing but the
-    controller is folded."""
-    if key is None:
-        key = switches(kp)
-    else:
-        key = tuple(key)
-        wrong = [f for f, v in folded(key).items() if getattr(kp, f) != v]
-        if wrong:
-            raise ValueError(f"loop {key} folds {', '.join(wrong)} to values this run does not have")
+    call): ``key`` is ``switches(kp)`` or another key whose folded switches equal kp's,
+    which gives the same results (e.g. the controller's loop with every group a runtime
+    value); a key folding other values is refused."""
+    key = switches(kp) if key is None else tuple(key)
+    wrong = [f for f, v in folded(key).items() if getattr(kp, f) != v]
+    if wrong:
+        raise ValueError(f"loop {key} folds {', '.join(wrong)} to values this run does not have")
     with _LOCK:
         fn = _LOOPS.get(key)
         if fn is None:

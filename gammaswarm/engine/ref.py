@@ -72,4 +72,3 @@ def ref(typingctx, tup):
         return cgutils.alloca_once_value(builder, args[0])
 
     return TupleRef(tup)(tup), codegen
-

@@ -83,7 +83,8 @@ def next_event(st, r, kp):
     """(tick, area) of the world's earliest pending event, ties to the lowest area;
     (NO_EVENT, -1) if none. Rate changes due before it are applied first."""
     best_t, best_k = _earliest(st, r, kp.n_areas)
-    n_changes = kp.n_rate_changes
+    n_changes = kp.n_rate_changes  # a constant 0 in loops without rate changes (specialise.py),
+    # so that the loop below is pruned from them
     while n_changes > 0 and st.w_seg[r] < n_changes and kp.change_ticks[st.w_seg[r]] <= best_t:
         c = st.w_seg[r]
         for k in range(kp.n_areas):
