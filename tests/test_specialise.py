@@ -17,7 +17,7 @@ from gammaswarm.algorithms import ALGORITHMS
 from gammaswarm.engine import kernel, layout, loop_key, quantile
 from gammaswarm.engine.failures import breakdown_schedule
 from gammaswarm.engine.jit import step
-from gammaswarm.engine.ref import ref
+from gammaswarm.engine.ref import local, ref
 from gammaswarm.engine.specialise import GROUPS, Specialising, folded, switches
 from gammaswarm.params import ConfigError, make_params
 from gammaswarm.seeding import rep_states, sense_states, world_states
@@ -92,14 +92,20 @@ def _toy_step(kp):
 
 
 def _toy(SWITCHES):
+    """Entered as the run loop is (kernel._enter): handed a reference, it reads its own copy."""
     def toy(kp_):
         SWITCHES  # noqa: B018
-        kp = ref(kp_)
+        kp = local(kp_)
         x = 1 if kp.controller == 0 else 2
         if kp.message_loss > 0.0:
             x += 100
         return x + _toy_step(kp) + kp.n_areas
-    return njit(toy, _nrt=False, pipeline_class=Specialising)
+    loop = njit(toy, _nrt=False, pipeline_class=Specialising)
+
+    @njit(_nrt=False)
+    def enter(kp):
+        return loop(ref(kp))
+    return enter
 
 
 def test_fold_switches_replaces_reads_by_the_keys_constants():
@@ -156,5 +162,5 @@ def test_specialised_loop_gives_the_general_loops_buffers(name, alg):
 def test_a_run_uses_and_caches_its_own_loop():
     gs.simulate(algorithm="dmmd_high_prior", reps=1, max_ticks=1_000)
     kp = layout.kernel_params(make_params(algorithm="dmmd_high_prior"), rec_samples=False)
-    assert kernel.loop_for(kp).overloads
+    assert kernel.loop_for(kp).compiled
     assert gs.engine.kernel_cached([switches(kp)])

@@ -88,8 +88,8 @@ def kernel_cached(keys=None) -> bool:
         keys = [loop_key(make_params({}))]
     cache = next(_cache_paths(), None)
     for key in keys:
-        fn = kernel._LOOPS.get(tuple(key))
-        if fn is not None and fn.overloads:
+        loop = kernel._LOOPS.get(tuple(key))
+        if loop is not None and loop.compiled:
             continue
         marker = _marker(tuple(key), cache)
         if marker is None or not marker.exists():
@@ -150,8 +150,8 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    loop = loop_for(kp, key)
-    run_on_threads(lambda todo: loop(todo, kp, tab, st, out, rk), blocks)
+    # compiled (or loaded) here, in the calling thread, for these buffers' types
+    run_on_threads(loop_for(kp, key).bind(kp, tab, st, out, rk), blocks)
     if key not in _MARKED:  # compiled or loaded by now, whoever called it first
         _mark_cached(key)
     return st, out, rk

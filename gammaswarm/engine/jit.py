@@ -36,8 +36,10 @@ def leaf(fn):
 
 
 def spec_loop(fn):
-    """The decorator of the run loop (kernel._build): nogil, so threads run repetitions in
-    parallel, and compiled by specialise.Specialising (a run's switches folded in)."""
+    """The decorator of the run loop (kernel._build): compiled by specialise.Specialising
+    (a run's switches folded in), without the wrappers that would let Python or C call it
+    (Python enters it through kernel._enter)."""
     from .specialise import Specialising
 
-    return njit(fn, cache=True, nogil=True, _nrt=False, pipeline_class=Specialising)
+    return njit(fn, cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                pipeline_class=Specialising)

@@ -10,12 +10,22 @@ its own random streams and its own slice of every buffer.
 
 The loop is compiled once per key of ``specialise.switches`` (the controller, and which
 groups of switches are all off), with those switches folded in: :func:`loop_for`.
+
+Python enters every loop through one compiled function, :func:`_enter`, which takes
+the loop's address. A loop has no Python wrapper of its own: unboxing the named tuples'
+~150 arrays is code as large as a small loop's (about 1.2 s of each loop's first
+compile), and it is the same for every loop, so it is compiled once. ``_enter`` hands
+the loop references to the named tuples (ref.py), so a loop's arguments are six words.
 """
 
 import threading
 
+from numba import njit, typeof, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
 from .jit import spec_loop
-from .ref import ref
+from .ref import TupleRef, local, ref
 from .specialise import folded, switches
 
 from . import baseline, dmmd, failures, sensing, world
@@ -32,14 +42,15 @@ def _build(SWITCHES):
 
     def run_reps(todo, kp_, tab, st_, out_, rk_):
         """Simulate each repetition listed in ``todo`` (indices into the batch's buffers) to
-        termination or max_ticks, one after another. It releases the GIL:
+        termination or max_ticks, one after another. ``kp_``, ``st_``, ``out_`` and ``rk_``
+        are references (ref.py) made by ``_enter``, which releases the GIL:
         ``gammaswarm.engine.run_batch`` calls it from worker threads with a few repetitions at
         a time (``run_on_threads``). The loop over repetitions is written here, in the one
         compiled function: a separate compiled loop calling a compiled ``run_rep`` would
         compile the whole run loop a second time into its own machine code (~3 s more)."""
         SWITCHES  # noqa: B018 -- the closure's cell: Numba's cache keys each loop by it
-        kp = ref(kp_)  # ref.py: one copy each; specialise.FoldSwitches knows kp by this line
-        st, out, rk = ref(st_), ref(out_), ref(rk_)
+        kp = local(kp_)  # ref.py: fields kept in registers; specialise.FoldSwitches knows kp by it
+        st, out, rk = local(st_), local(out_), local(rk_)
         for j in range(todo.shape[0]):
             r = todo[j]
 
@@ -153,11 +164,72 @@ def _build(SWITCHES):
     return spec_loop(run_reps)
 
 
+@intrinsic
+def _call(typingctx, addr, todo, kp, tab, st, out, rk):
+    """Call the compiled loop at ``addr`` (Numba's calling convention) with the other
+    arguments; an exception it raises is passed on to the caller."""
+    args = (todo, kp, tab, st, out, rk)
+
+    def codegen(context, builder, sig, llargs):
+        fnty = context.call_conv.get_function_type(types.none, args)
+        fn = builder.inttoptr(llargs[0], fnty.as_pointer())
+        status, _ = context.call_conv.call_function(builder, fn, types.none, args, llargs[1:])
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return context.get_dummy_value()
+
+    return types.none(addr, *args), codegen
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _enter(addr, todo, kp, tab, st, out, rk):
+    """Python's way into a loop (module docstring): without the GIL, run the loop at
+    ``addr`` on the repetitions ``todo``."""
+    _call(addr, todo, ref(kp), tab, ref(st), ref(out), ref(rk))
+
+
+class Loop:
+    """The run loop for one key: ``loop(todo, kp, tab, st, out, rk)`` runs the
+    repetitions ``todo``; ``loop.bind(kp, tab, st, out, rk)`` gives ``run(todo)`` for one
+    batch's buffers (their types are looked up once, not at every call)."""
+
+    def __init__(self, key: tuple):
+        self.key = key
+        self.dispatcher = _build(key)
+        self._addr: dict = {}
+
+    def address(self, kp, tab, st, out, rk) -> int:
+        """The machine code's address for these arguments' types, compiled (or loaded
+        from Numba's cache) at the first request."""
+        sig = (types.int64[::1], TupleRef(typeof(kp)), typeof(tab), TupleRef(typeof(st)),
+               TupleRef(typeof(out)), TupleRef(typeof(rk)))
+        addr = self._addr.get(sig)
+        if addr is None:
+            with _LOCK:
+                d = self.dispatcher
+                if sig not in d.overloads:
+                    d.compile(sig)
+                cres = d.overloads[sig]
+                addr = self._addr[sig] = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+        return addr
+
+    def bind(self, kp, tab, st, out, rk):
+        addr = self.address(kp, tab, st, out, rk)
+        return lambda todo: _enter(addr, todo, kp, tab, st, out, rk)
+
+    def __call__(self, todo, kp, tab, st, out, rk):
+        self.bind(kp, tab, st, out, rk)(todo)
+
+    @property
+    def compiled(self) -> bool:
+        return bool(self.dispatcher.overloads)
+
+
 _LOOPS: dict = {}
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
 
 
-def loop_for(kp, key: tuple | None = None):
+def loop_for(kp, key: tuple | None = None) -> Loop:
     """The run loop for ``kp`` (compiled, or loaded from Numba's cache, at its first
     call): ``key`` is ``switches(kp)`` or another key whose folded switches equal kp's,
     which gives the same results (e.g. the controller's loop with every group a runtime
@@ -167,10 +239,10 @@ def loop_for(kp, key: tuple | None = None):
     if wrong:
         raise ValueError(f"loop {key} folds {', '.join(wrong)} to values this run does not have")
     with _LOCK:
-        fn = _LOOPS.get(key)
-        if fn is None:
-            fn = _LOOPS[key] = _build(key)
-    return fn
+        loop = _LOOPS.get(key)
+        if loop is None:
+            loop = _LOOPS[key] = Loop(key)
+    return loop
 
 
 def run_reps(todo, kp, tab, st, out, rk):

@@ -22,7 +22,7 @@ from numba.core.imputils import impl_ret_borrowed, lower_getattr_generic
 from numba.core.typing.templates import AttributeTemplate, infer_getattr
 from numba.extending import intrinsic, register_model
 
-__all__ = ["ref"]
+__all__ = ["ref", "local"]
 
 
 class TupleRef(types.Type):
@@ -72,3 +72,18 @@ def ref(typingctx, tup):
         return cgutils.alloca_once_value(builder, args[0])
 
     return TupleRef(tup)(tup), codegen
+
+
+@intrinsic
+def local(typingctx, r):
+    """A reference to this stack frame's own copy of the tuple ``r`` refers to. A function
+    handed references (the run loop) reads its tuples' fields through its own copies:
+    LLVM then knows that no store to an array changes them, and keeps them in registers
+    instead of reloading them after every store."""
+    if not isinstance(r, TupleRef):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once_value(builder, builder.load(args[0]))
+
+    return r(r), codegen

@@ -81,8 +81,8 @@ def _closure_switches(func) -> dict:
 
 
 def _is_params_ref(func_ir, var) -> bool:
-    """Whether ``var`` is the run loop's ``kp = ref(kp_)`` (through any plain copies, as
-    the inliner binds a sub-step's ``kp`` argument)."""
+    """Whether ``var`` is the run loop's ``kp = local(kp_)``, or a sub-step's argument
+    ``kp`` before it is inlined (through any plain copies, as the inliner binds it)."""
     d = guard(get_definition, func_ir, var)
     if isinstance(d, ir.Arg) and d.name == "kp":  # a sub-step, before it is inlined
         return True
@@ -90,7 +90,7 @@ def _is_params_ref(func_ir, var) -> bool:
         return False
     f = guard(get_definition, func_ir, d.func)
     a = guard(get_definition, func_ir, d.args[0])
-    return (isinstance(f, (ir.Global, ir.FreeVar)) and getattr(f.value, "__name__", "") == "ref"
+    return (isinstance(f, (ir.Global, ir.FreeVar)) and getattr(f.value, "__name__", "") == "local"
             and isinstance(a, ir.Arg) and a.name == "kp_")
 
 
@@ -149,6 +149,14 @@ def _untyped_folding(state):
     return pm
 
 
+def _memo(pipeline) -> dict:
+    """The run loop's compiler's store of prepared sub-step IR (one per loop compiled)."""
+    memo = getattr(pipeline, "_gammaswarm_steps", None)
+    if memo is None:
+        memo = pipeline._gammaswarm_steps = {}
+    return memo
+
+
 @register_pass(mutates_CFG=True, analysis_only=False)
 class InlineFolding(InlineInlinables):
     """Numba's inlining, with sub-steps prepared by :func:`_untyped_folding`."""
@@ -165,6 +173,16 @@ class InlineFolding(InlineInlinables):
                 super().__init__(*args, **kwargs)
                 self._compiler_pipeline = _untyped_folding
 
+            def run_untyped_passes(self, func, enable_ssa=False):
+                # a sub-step's folded IR depends only on it and the run loop's switches, so
+                # it is prepared once per loop, not at each of its call sites (inline_ir
+                # copies it before changing anything)
+                memo = _memo(self.pipeline)
+                key = (func, enable_ssa)
+                if key not in memo:
+                    memo[key] = super().run_untyped_passes(func, enable_ssa)
+                return memo[key]
+
         # Numba's pass builds its InlineWorker from this module attribute; compiling holds
         # Numba's global compiler lock, so no other compilation sees the swap
         icc.InlineWorker = Worker
@@ -179,6 +197,10 @@ class Specialising(CompilerBase):
     of the untyped passes, in the run loop and in every sub-step it inlines."""
 
     def define_pipelines(self):
+        # the run loop's pointer arguments (the references kernel._enter hands it, the data
+        # of todo and tab) alias nothing it writes: LLVM may keep what it reads through them
+        # in registers
+        self.state.flags.noalias = True
         pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
         pm.add_pass_after(FoldSwitches, RewriteSemanticConstants)
         _replace(pm, InlineInlinables, InlineFolding)
