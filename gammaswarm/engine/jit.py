@@ -8,12 +8,28 @@ loop hands its sub-steps references to its named tuples (ref.py), not copies, an
 compiled for the switches of a run (specialise.py).
 """
 
+import types as pytypes
+
 from numba import njit, types
+from numba.core.registry import CPUDispatcher
 
 #: decorator for sub-steps that take the state buffers (inlined into the run loop, so the
 #: buffers are not passed through calls)
 step = njit(cache=True, inline="always", _nrt=False)
-_leaf = njit(cache=True, _nrt=False)
+
+
+class _Leaf(CPUDispatcher):
+    """A leaf's dispatcher: compiled code calls the leaf itself, compiled without a
+    Python wrapper (the wrappers of every leaf together took ~1 s of a first run); a call
+    from Python (reference.py, tests) goes to ``python``, its twin with a wrapper."""
+
+    def __call__(self, *args, **kwargs):
+        return self.python(*args, **kwargs)
+
+    def get_call_template(self, args, kws):
+        # compiled for the plain types of constant arguments (see leaf)
+        return super().get_call_template(tuple(types.unliteral(a) for a in args),
+                                         {k: types.unliteral(v) for k, v in kws.items()})
 
 
 def leaf(fn):
@@ -24,14 +40,15 @@ def leaf(fn):
     Numba would compile a separate version for that constant's literal type: ~0.1 s of a
     first run each. A leaf is compiled for the plain types instead (Literal[int] -> int64);
     the constant still reaches LLVM, which inlines and folds it where that pays."""
-    disp = _leaf(fn)
-    plain = disp.get_call_template
-
-    def get_call_template(args, kws):
-        return plain(tuple(types.unliteral(a) for a in args),
-                     {k: types.unliteral(v) for k, v in kws.items()})
-
-    disp.get_call_template = get_call_template
+    disp = _Leaf(py_func=fn, locals={}, targetoptions={"_nrt": False, "no_cpython_wrapper": True})
+    disp.enable_caching()
+    # the twin is a copy of the function under another name: Numba's cache keys a
+    # function by its name, not by its options, and the two must not share entries
+    twin = pytypes.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__,
+                                fn.__closure__)
+    twin.__qualname__ = f"{fn.__qualname__}.python"
+    twin.__doc__ = fn.__doc__
+    disp.python = njit(twin, cache=True, _nrt=False)
     return disp
 
 

@@ -18,7 +18,9 @@ compile), and it is the same for every loop, so it is compiled once. ``_enter`` 
 the loop references to the named tuples (ref.py), so a loop's arguments are six words.
 """
 
+import gc
 import threading
+from contextlib import contextmanager
 
 from numba import njit, typeof, types
 from numba.core import cgutils
@@ -188,29 +190,50 @@ def _enter(addr, todo, kp, tab, st, out, rk):
     _call(addr, todo, ref(kp), tab, ref(st), ref(out), ref(rk))
 
 
+@contextmanager
+def _collector_paused():
+    """Python's cyclic garbage collector paused. Numba's compiler makes millions of
+    objects in reference cycles (IR variables and their scopes), and each of the
+    collector's full passes walks the whole heap: about a fifth of a first compile
+    (~5 s of the full set's 25 s), for ~170 MB it frees later instead."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 class Loop:
     """The run loop for one key: ``loop(todo, kp, tab, st, out, rk)`` runs the
     repetitions ``todo``; ``loop.bind(kp, tab, st, out, rk)`` gives ``run(todo)`` for one
     batch's buffers (their types are looked up once, not at every call)."""
 
-    def __init__(self, key: tuple):
+    def __init__(self, key: tuple, dispatcher=None):
         self.key = key
-        self.dispatcher = _build(key)
+        self.dispatcher = _build(key) if dispatcher is None else dispatcher
         self._addr: dict = {}
 
     def address(self, kp, tab, st, out, rk) -> int:
         """The machine code's address for these arguments' types, compiled (or loaded
-        from Numba's cache) at the first request."""
-        sig = (types.int64[::1], TupleRef(typeof(kp)), typeof(tab), TupleRef(typeof(st)),
-               TupleRef(typeof(out)), TupleRef(typeof(rk)))
-        addr = self._addr.get(sig)
+        from Numba's cache) at the first request, with ``_enter`` for the same types."""
+        arg_types = tuple(typeof(v) for v in (kp, tab, st, out, rk))
+        addr = self._addr.get(arg_types)
         if addr is None:
-            with _LOCK:
+            kp_t, tab_t, st_t, out_t, rk_t = arg_types
+            todo_t = types.int64[::1]
+            sig = (todo_t, TupleRef(kp_t), tab_t, TupleRef(st_t), TupleRef(out_t), TupleRef(rk_t))
+            enter_sig = (types.int64, todo_t) + arg_types
+            with _LOCK, _collector_paused():
                 d = self.dispatcher
                 if sig not in d.overloads:
                     d.compile(sig)
+                if enter_sig not in _enter.overloads:
+                    _enter.compile(enter_sig)
                 cres = d.overloads[sig]
-                addr = self._addr[sig] = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+                addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+                self._addr[arg_types] = addr
         return addr
 
     def bind(self, kp, tab, st, out, rk):
