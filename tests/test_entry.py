@@ -4,14 +4,19 @@ leaves): one entry for every loop, called by address; leaves with a Python twin.
 from __future__ import annotations
 
 import gc
+import subprocess
+import sys
 from collections import namedtuple
+from pathlib import Path
 
 import numpy as np
 import pytest
-from numba import njit
+from numba import njit, typeof
 
+import gammaswarm as gs
 from gammaswarm.engine import kernel, rng
 from gammaswarm.engine.jit import leaf
+from gammaswarm.engine.ref import TupleRef
 
 P = namedtuple("P", ["limit", "scale"])
 S = namedtuple("S", ["x", "y"])
@@ -35,23 +40,42 @@ def _toy_args(n=4):
             O(hits=np.zeros(n, np.int64)), O(hits=np.zeros(n, np.int64)))
 
 
+# the entry, compiled for this file's tuples without the cache: kernel._enter's cache
+# index must list only types every process can import (its docstring)
+_enter = njit(nogil=True, _nrt=False)(kernel._enter.py_func)
+
+
+def _run(todo, kp, tab, st, out, rk):
+    sig = (typeof(todo), TupleRef(typeof(kp)), typeof(tab), TupleRef(typeof(st)),
+           TupleRef(typeof(out)), TupleRef(typeof(rk)))
+    _enter(kernel._address(_toy_loop, sig), todo, kp, tab, st, out, rk)
+
+
 def test_a_loop_called_by_address_writes_through_its_references():
     kp, tab, st, out, rk = _toy_args()
-    loop = kernel.Loop(("toy",), dispatcher=_toy_loop)
-    run = loop.bind(kp, tab, st, out, rk)
-    run(np.array([0, 2], dtype=np.int64))
-    run(np.array([1], dtype=np.int64))
+    _run(np.array([0, 2], dtype=np.int64), kp, tab, st, out, rk)
+    _run(np.array([1], dtype=np.int64), kp, tab, st, out, rk)
     assert st.y.tolist() == [0.5, 3.0, 5.5, 0.0]
     assert out.hits.tolist() == [1, 1, 1, 0] and rk.hits.tolist() == [-1, -1, -1, 0]
-    assert loop.compiled
 
 
 def test_an_exception_raised_in_a_loop_reaches_python():
     kp, tab, st, out, rk = _toy_args()
-    loop = kernel.Loop(("toy",), dispatcher=_toy_loop)
     with pytest.raises(ValueError, match="past the limit"):
-        loop(np.array([1, 3], dtype=np.int64), kp, tab, st, out, rk)
+        _run(np.array([1, 3], dtype=np.int64), kp, tab, st, out, rk)
     assert out.hits.tolist() == [0, 1, 0, 0]  # what ran before the exception stays
+
+
+def test_another_process_loads_the_engine_entry_after_these_tests():
+    """This file's toy entry stays out of kernel._enter's cache: a process that cannot
+    import this module still loads the engine's entry from the shared cache."""
+    gs.simulate(algorithm="dmmd", reps=1, max_ticks=1_000)
+    _run(np.array([0], dtype=np.int64), *_toy_args())
+    code = "import gammaswarm as gs; print(gs.simulate(algorithm='dmmd', reps=1, max_ticks=1000).runs.shape[0])"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "1"
 
 
 def test_compiling_pauses_the_garbage_collector_and_restores_it():

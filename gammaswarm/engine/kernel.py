@@ -186,7 +186,9 @@ def _call(typingctx, addr, todo, kp, tab, st, out, rk):
 @njit(cache=True, nogil=True, _nrt=False)
 def _enter(addr, todo, kp, tab, st, out, rk):
     """Python's way into a loop (module docstring): without the GIL, run the loop at
-    ``addr`` on the repetitions ``todo``."""
+    ``addr`` on the repetitions ``todo``. Only for the engine's own tuples (layout.py):
+    Numba's cache index lists every type it was compiled for, and a process that cannot
+    import one of them cannot load the index."""
     _call(addr, todo, ref(kp), tab, ref(st), ref(out), ref(rk))
 
 
@@ -205,14 +207,23 @@ def _collector_paused():
             gc.enable()
 
 
+def _address(dispatcher, sig: tuple) -> int:
+    """The address of ``dispatcher``'s machine code for the argument types ``sig``
+    (compiled, or loaded from Numba's cache, first if need be)."""
+    if sig not in dispatcher.overloads:
+        dispatcher.compile(sig)
+    cres = dispatcher.overloads[sig]
+    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+
+
 class Loop:
     """The run loop for one key: ``loop(todo, kp, tab, st, out, rk)`` runs the
     repetitions ``todo``; ``loop.bind(kp, tab, st, out, rk)`` gives ``run(todo)`` for one
     batch's buffers (their types are looked up once, not at every call)."""
 
-    def __init__(self, key: tuple, dispatcher=None):
+    def __init__(self, key: tuple):
         self.key = key
-        self.dispatcher = _build(key) if dispatcher is None else dispatcher
+        self.dispatcher = _build(key)
         self._addr: dict = {}
 
     def address(self, kp, tab, st, out, rk) -> int:
@@ -226,14 +237,9 @@ class Loop:
             sig = (todo_t, TupleRef(kp_t), tab_t, TupleRef(st_t), TupleRef(out_t), TupleRef(rk_t))
             enter_sig = (types.int64, todo_t) + arg_types
             with _LOCK, _collector_paused():
-                d = self.dispatcher
-                if sig not in d.overloads:
-                    d.compile(sig)
+                addr = self._addr[arg_types] = _address(self.dispatcher, sig)
                 if enter_sig not in _enter.overloads:
                     _enter.compile(enter_sig)
-                cres = d.overloads[sig]
-                addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
-                self._addr[arg_types] = addr
         return addr
 
     def bind(self, kp, tab, st, out, rk):
