@@ -23,6 +23,7 @@ import threading
 from contextlib import contextmanager
 
 from numba import njit, typeof, types
+from numba._dispatcher import compute_fingerprint
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -207,6 +208,26 @@ def _collector_paused():
             gc.enable()
 
 
+#: LLVM's optimisation level for ``_enter``: unboxing arguments is straight-line code that
+#: level 1 optimises as well as 3 does, in half the time (0.8 s against 1.5-1.8 s)
+ENTER_OPT = 1
+
+
+def _compile_enter(sig: tuple) -> None:
+    """Compile ``_enter`` for ``sig`` at LLVM level ENTER_OPT (Numba reads its level when
+    it builds each pass manager; its compiler lock keeps other compilations out)."""
+    from numba.core import config
+    from numba.core.compiler_lock import global_compiler_lock
+
+    with global_compiler_lock:
+        level = config.OPT
+        config.OPT = type(level)(ENTER_OPT)
+        try:
+            _enter.compile(sig)
+        finally:
+            config.OPT = level
+
+
 def _address(dispatcher, sig: tuple) -> int:
     """The address of ``dispatcher``'s machine code for the argument types ``sig``
     (compiled, or loaded from Numba's cache, first if need be)."""
@@ -229,17 +250,20 @@ class Loop:
     def address(self, kp, tab, st, out, rk) -> int:
         """The machine code's address for these arguments' types, compiled (or loaded
         from Numba's cache) at the first request, with ``_enter`` for the same types."""
-        arg_types = tuple(typeof(v) for v in (kp, tab, st, out, rk))
-        addr = self._addr.get(arg_types)
+        args = (kp, tab, st, out, rk)
+        # Numba's own fingerprint of the arguments' types: ~10 us, where typeof takes ~1 ms
+        seen = tuple((type(v), compute_fingerprint(v)) for v in args)
+        addr = self._addr.get(seen)
         if addr is None:
+            arg_types = tuple(typeof(v) for v in args)
             kp_t, tab_t, st_t, out_t, rk_t = arg_types
             todo_t = types.int64[::1]
             sig = (todo_t, TupleRef(kp_t), tab_t, TupleRef(st_t), TupleRef(out_t), TupleRef(rk_t))
             enter_sig = (types.int64, todo_t) + arg_types
             with _LOCK, _collector_paused():
-                addr = self._addr[arg_types] = _address(self.dispatcher, sig)
+                addr = self._addr[seen] = _address(self.dispatcher, sig)
                 if enter_sig not in _enter.overloads:
-                    _enter.compile(enter_sig)
+                    _compile_enter(enter_sig)
         return addr
 
     def bind(self, kp, tab, st, out, rk):
