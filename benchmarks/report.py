@@ -26,12 +26,13 @@ EXPLANATIONS: dict[str, str] = {
     "first_run": (
         "Why: the seven algorithms need three run loops (engine/specialise.py: the baseline; "
         "dmmd and dmmd_high_prior; the proposed rules), compiled one after another in one "
-        "process: ~8 s for dmmd's (with the leaf functions every loop shares), 4-5 s for the "
-        "baseline's and 10-12 s for the rules' loop, which carries sharing, weighted sharing, "
-        "information gain and skipping. One loop for everything took 25-31 s before; what each "
-        "loop costs is Numba typing and lowering it and LLVM compiling it, in proportion to "
-        "its code (docs/architecture.md). A sweep's local workers compile the loops they need "
-        "side by side, and the cache makes every later process start in ~0.5 s."),
+        "process: 8-9 s for dmmd's (with what every loop shares: the leaf functions and "
+        "kernel._enter), 3-3.5 s for the baseline's and 7-8.5 s for the rules' loop, which "
+        "carries sharing, weighted sharing, information gain and skipping; 17-21 s in all, "
+        "as fast or slow as the shared machine is at the time. What each loop costs is Numba "
+        "typing and lowering it and LLVM compiling it, in proportion to its code "
+        "(docs/architecture.md). A sweep's local workers compile the loops they need side by "
+        "side, and the cache makes every later process start in ~0.5 s."),
 }
 
 COMMAND = "python -m benchmarks"

@@ -4,13 +4,17 @@
 scalars. Every sub-step inlined into the run loop binds them to new variables, and
 Numba stores each such variable as a copy of the whole tuple: thousands of copies of
 a several-kilobyte struct, which LLVM's SROA pass then spends most of the first
-compile splitting apart again. ``ref(t)`` stores the tuple once, at the top of the run
-loop, and hands out a pointer to it; reading a field through the pointer
-(``st.heap``) compiles to one load, so the sub-steps' source code does not change and
-the optimised machine code is the same, but every copy is one word.
+compile splitting apart again. ``ref(t)`` stores the tuple once and hands out a pointer
+to it; reading a field through the pointer (``st.heap``) compiles to one load, so the
+sub-steps' source code does not change and the optimised machine code is the same, but
+every copy is one word.
+
+``kernel._enter`` makes the references and passes them to the run loop, which reads its
+tuples through its own copies (``local``): LLVM then knows no store to an array changes
+a field, and keeps the fields in registers.
 
 A reference lives in the stack frame of the function that made it: make it in the
-function that uses it (the run loop) and never return it.
+function that uses it (or one that calls it) and never return it.
 """
 
 from __future__ import annotations
