@@ -28,11 +28,12 @@ EXPLANATIONS: dict[str, str] = {
         "dmmd and dmmd_high_prior; the proposed rules), compiled one after another in one "
         "process: 8-9 s for dmmd's (with what every loop shares: the leaf functions and "
         "kernel._enter), 3-3.5 s for the baseline's and 7-8.5 s for the rules' loop, which "
-        "carries sharing, weighted sharing, information gain and skipping; 17-21 s in all, "
-        "as fast or slow as the shared machine is at the time. What each loop costs is Numba "
-        "typing and lowering it and LLVM compiling it, in proportion to its code "
-        "(docs/architecture.md). A sweep's local workers compile the loops they need side by "
-        "side, and the cache makes every later process start in ~0.5 s."),
+        "carries sharing, weighted sharing, information gain and skipping: 19-25 s in all, as "
+        "fast or slow as the shared machine is at the time (0.71x the previous engine's time "
+        "in interleaved runs). What each loop costs is Numba typing and lowering it and LLVM "
+        "compiling it, in proportion to its code (docs/architecture.md). A sweep's local "
+        "workers compile the loops they need side by side, and the cache makes every later "
+        "process start in ~0.5 s."),
 }
 
 COMMAND = "python -m benchmarks"
@@ -238,7 +239,7 @@ def evaluate_targets(results: dict) -> list[dict]:
     worst = None
     if _ok(rv) and rv.get("ratio_vs_base"):
         alg, worst = max(rv["ratio_vs_base"].items(), key=lambda kv: kv[1])
-        facts = (f"per state change, this tree / {rv['base_revision']}, fastest of alternating processes: "
+        facts = (f"per state change, this tree / {rv['base_revision']}, alternating processes: "
                  + ", ".join(f"{a} {r:.3g}x" for a, r in rv["ratio_vs_base"].items()) + f"; worst {alg}")
     else:
         facts = _why_not(rv) if not _ok(rv) else "no base revision measured"
@@ -327,8 +328,7 @@ def _section_revisions(rv) -> list[str]:
     if not _ok(rv):
         return out + [f"Not measured: {_why_not(rv)}.", ""]
     base = rv.get("base_revision")
-    out += [f"Engine time per state change (ns), the fastest of {rv['rounds']} alternating processes per tree "
-            f"(each the fastest of its repeats: noise on a shared machine only adds time), "
+    out += [f"Engine time per state change (ns), median of {rv['rounds']} alternating processes per tree, "
             f"{rv['reps']} reps x {_e(rv['ticks'])} ticks, termination none, easy environment"
             + (f"; base = `{base}` (before the hazard-world layer)" if base else "") + ".", ""]
     head = rv["ns_per_change"]["head"]

@@ -9,12 +9,9 @@ tree compiles, so its first call also gives that tree's cold compile time.
 
 Cases are ``(name, overrides)`` for ``gammaswarm.simulate``; the paper's four algorithms
 with every extension switched off run on both trees, the extension cases on this tree
-only (the base does not know their parameters). Per case a process reports the fastest
+only (the base does not know their parameters). Per case a process reports the median
 engine time per state change (``meta["wall_s"] / meta["state_changes"]``) of a few
-repeats after a warm-up call, and the ratios compare each tree's fastest round: on a
-shared machine whose speed moves by a quarter within minutes, noise only ever adds
-time, and medians of three rounds kept a slow phase of one tree (the raw numbers are
-kept in ``runs``).
+repeats after a warm-up call.
 """
 
 from __future__ import annotations
@@ -47,7 +44,7 @@ EXTENSION_CASES = [
 ]
 
 _SCRIPT = textwrap.dedent("""
-    import json, sys, time
+    import json, statistics, sys, time
     spec = json.loads(sys.argv[1])
     t0 = time.perf_counter()
     from gammaswarm import simulate
@@ -63,7 +60,7 @@ _SCRIPT = textwrap.dedent("""
         for _ in range(spec["repeats"]):
             res = simulate(over | {"max_ticks": spec["ticks"]}, reps=spec["reps"], seed=1)
             ns.append(1e9 * res.meta["wall_s"] / max(res.meta["state_changes"], 1))
-        out["cases"][name] = {"ns_per_change": min(ns), "all_ns": ns,
+        out["cases"][name] = {"ns_per_change": statistics.median(ns), "all_ns": ns,
                               "state_changes": res.meta["state_changes"]}
     print(json.dumps(out))
 """)
@@ -91,8 +88,7 @@ def _run_tree(tree: Path, cache: Path | None, cases: list, sizes: dict, timeout:
 
 
 def measure_revisions(cfg, repo: Path) -> dict:
-    """Alternating processes of the base revision and of this tree; ratios of the fastest
-    rounds (module docstring)."""
+    """Alternating processes of the base revision and of this tree; ratios of medians."""
     import statistics
 
     s = cfg.sizes["revisions"]
@@ -114,7 +110,7 @@ def measure_revisions(cfg, repo: Path) -> dict:
                         + (f" ({base_rev})" if name == "base" else ""))
                 cache = work / f"cache-{name}" if s["with_base"] else None   # quick: the default cache
                 runs[name].append(_run_tree(tree, cache, cases[name], s, s["timeout_s"]))
-        med = {name: {c: min(r["cases"][c]["ns_per_change"] for r in rr) for c, _ in cases[name]}
+        med = {name: {c: statistics.median(r["cases"][c]["ns_per_change"] for r in rr) for c, _ in cases[name]}
                for name, rr in runs.items()}
         out = {"status": "ok", "base_revision": base_rev if "base" in trees else None,
                "reps": s["reps"], "ticks": s["ticks"], "rounds": s["rounds"], "ns_per_change": med,
