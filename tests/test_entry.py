@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numba import njit, typeof
+from numba.core.errors import TypingError
 
 import gammaswarm as gs
 from gammaswarm.engine import kernel, rng
@@ -64,6 +65,13 @@ def test_an_exception_raised_in_a_loop_reaches_python():
     with pytest.raises(ValueError, match="past the limit"):
         _run(np.array([1, 3], dtype=np.int64), kp, tab, st, out, rk)
     assert out.hits.tolist() == [0, 1, 0, 0]  # what ran before the exception stays
+
+
+def test_a_strided_todo_is_refused_not_misread():
+    kp, tab, st, out, rk = _toy_args()
+    with pytest.raises(TypingError):
+        _run(np.array([0, 9, 2, 9], dtype=np.int64)[::2], kp, tab, st, out, rk)
+    assert out.hits.tolist() == [0, 0, 0, 0]
 
 
 def test_another_process_loads_the_engine_entry_after_these_tests():

@@ -167,10 +167,19 @@ def _build(SWITCHES):
     return spec_loop(run_reps)
 
 
+#: the type of ``todo`` every loop is compiled for
+_TODO = types.int64[::1]
+
+
 @intrinsic
 def _call(typingctx, addr, todo, kp, tab, st, out, rk):
     """Call the compiled loop at ``addr`` (Numba's calling convention) with the other
-    arguments; an exception it raises is passed on to the caller."""
+    arguments; an exception it raises is passed on to the caller. ``todo`` must be the
+    type loops are compiled for (``Loop.address``: contiguous int64), else this does not
+    type: a strided array passed to a loop compiled for a contiguous one would be read
+    wrongly, not refused."""
+    if todo != _TODO:
+        return None
     args = (todo, kp, tab, st, out, rk)
 
     def codegen(context, builder, sig, llargs):
@@ -257,13 +266,13 @@ class Loop:
         if addr is None:
             arg_types = tuple(typeof(v) for v in args)
             kp_t, tab_t, st_t, out_t, rk_t = arg_types
-            todo_t = types.int64[::1]
-            sig = (todo_t, TupleRef(kp_t), tab_t, TupleRef(st_t), TupleRef(out_t), TupleRef(rk_t))
-            enter_sig = (types.int64, todo_t) + arg_types
+            sig = (_TODO, TupleRef(kp_t), tab_t, TupleRef(st_t), TupleRef(out_t), TupleRef(rk_t))
+            enter_sig = (types.int64, _TODO) + arg_types
             with _LOCK, _collector_paused():
-                addr = self._addr[seen] = _address(self.dispatcher, sig)
+                addr = _address(self.dispatcher, sig)
                 if enter_sig not in _enter.overloads:
                     _compile_enter(enter_sig)
+                self._addr[seen] = addr
         return addr
 
     def bind(self, kp, tab, st, out, rk):
