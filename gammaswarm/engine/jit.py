@@ -40,7 +40,8 @@ def leaf(fn):
     Numba would compile a separate version for that constant's literal type: ~0.1 s of a
     first run each. A leaf is compiled for the plain types instead (Literal[int] -> int64);
     the constant still reaches LLVM, which inlines and folds it where that pays."""
-    disp = _Leaf(py_func=fn, locals={}, targetoptions={"_nrt": False, "no_cpython_wrapper": True, "no_cfunc_wrapper": True})
+    disp = _Leaf(py_func=fn, locals={},
+                 targetoptions={"_nrt": False, "no_cpython_wrapper": True, "no_cfunc_wrapper": True})
     disp.enable_caching()
     # the twin is a copy of the function under another name: Numba's cache keys a
     # function by its name, not by its options, and the two must not share entries

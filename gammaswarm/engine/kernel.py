@@ -5,8 +5,8 @@ The next change is the earliest of the heap's top timer, the world's next hazard
 equal ticks timers come first, then real events, then false alarms (docs/model.md, "Order
 within a tick"). A
 10^7-tick run has ~10^5 changes, so cost scales with changes, never with ticks.
-Repetitions are independent and run in parallel (threads over the nogil loop), each with
-its own random streams and its own slice of every buffer.
+Repetitions are independent and run in parallel (threads, each entering the loop through
+the nogil ``_enter``), each with its own random streams and its own slice of every buffer.
 
 The loop is compiled once per key of ``specialise.switches`` (the controller, and which
 groups of switches are all off), with those switches folded in: :func:`loop_for`.
@@ -288,7 +288,7 @@ class Loop:
 
 
 _LOOPS: dict = {}
-_LOCK = threading.RLock()
+_LOCK = threading.Lock()
 
 
 def loop_for(kp, key: tuple | None = None) -> Loop:
