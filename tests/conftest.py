@@ -10,3 +10,17 @@ def pytest_configure(config):
     base = config.option.basetemp
     if base:
         Path(base).expanduser().resolve().parent.mkdir(parents=True, exist_ok=True)
+
+
+#: most workers ``-n auto`` starts (pyproject.toml): each worker is a process that
+#: compiles or loads the run loops (~0.5 GB), and the suite's long tests are ~50
+#: agreement scenarios, which 4 workers already share out evenly
+MAX_WORKERS = 4
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per core this process may use, at most MAX_WORKERS."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(MAX_WORKERS, cores or 1))
