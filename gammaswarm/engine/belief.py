@@ -4,7 +4,7 @@ credible interval, the sliding window, and the opinion rule (docs/model.md, "Bel
 
 import math
 
-from .jit import step
+from .jit import leaf, step
 
 from .quantile import credible_interval
 
@@ -108,7 +108,7 @@ def set_opinion(st, r, i, new, n_areas):
     return True
 
 
-@step
+@leaf
 def ceil_ticks(x, cap):
     """max(1, ceil(x)) clamped to ``cap`` (durations past the horizon are all alike)."""
     if not x < cap:

@@ -9,28 +9,28 @@ timer, so the heap never grows: a transition replaces the top with the robot's n
 Cost per state change is O(log N), which keeps swarms of 10^4 robots affordable.
 """
 
-from .jit import leaf, step
+from .jit import leaf
 
 # phase = the state being left when the timer expires (docs/model.md, order within a tick)
 NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
 
 
-@step
+@leaf
 def make_key(tick, phase, robot, bits):
     return (tick << (bits + 2)) | (phase << bits) | robot
 
 
-@step
+@leaf
 def key_tick(key, bits):
     return key >> (bits + 2)
 
 
-@step
+@leaf
 def key_phase(key, bits):
     return (key >> bits) & 3
 
 
-@step
+@leaf
 def key_robot(key, bits):
     return key & ((1 << bits) - 1)
 

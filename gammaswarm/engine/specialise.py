@@ -29,12 +29,15 @@ the others, and a later process loads the one it needs in a fraction of a second
 
 from __future__ import annotations
 
+import copy
 import types
+from contextlib import contextmanager
 
 from numba.core import ir
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import FunctionPass, register_pass
 from numba.core.ir_utils import build_definitions, get_definition, guard
+from numba.core.typed_passes import NopythonRewrites
 from numba.core.untyped_passes import InlineInlinables, RewriteSemanticConstants
 
 __all__ = ["GROUPS", "switches", "folded", "FoldSwitches", "Specialising"]
@@ -157,6 +160,54 @@ def _memo(pipeline) -> dict:
     return memo
 
 
+class _Prepared(ir.Block):
+    """A block of the sub-step being inlined (inside :func:`_copied_once`): a deep copy of
+    it is a :class:`_Copy`."""
+
+    def __deepcopy__(self, memo):
+        new = ir.Block.__new__(_Copy)
+        memo[id(self)] = new
+        new.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        _COPIES.append(new)
+        return new
+
+
+class _Copy(ir.Block):
+    """A fresh copy of a block of the sub-step being inlined: the first deep copy of it is
+    itself (a plain block from then on)."""
+
+    def __deepcopy__(self, memo):
+        self.__class__ = ir.Block
+        memo[id(self)] = self
+        return self
+
+
+#: the _Copy blocks made while inlining one call (Numba's compiler lock serialises inlining)
+_COPIES: list = []
+
+
+@contextmanager
+def _copied_once(callee_ir):
+    """While Numba's ``InlineWorker.inline_ir`` inlines ``callee_ir`` (a prepared
+    sub-step, which it must not change), its blocks are copied once, not twice.
+
+    ``inline_ir`` deep-copies the callee to change it, then deep-copies that copy to
+    return it unchanged; ``InlineInlinables``, the pass that calls it here, drops the
+    second copy. Copying is most of inlining (every block's copy copies the callee's
+    whole scope), so here the first copy of a block is a real one and the second is the
+    same block. Afterwards every block is a plain ``ir.Block`` again, whatever Numba
+    copied: nothing outside this call sees a block that does not copy."""
+    blocks = list(callee_ir.blocks.values())
+    for b in blocks:
+        b.__class__ = _Prepared
+    try:
+        yield
+    finally:
+        for b in blocks + _COPIES:
+            b.__class__ = ir.Block
+        _COPIES.clear()
+
+
 @register_pass(mutates_CFG=True, analysis_only=False)
 class InlineFolding(InlineInlinables):
     """Numba's inlining, with sub-steps prepared by :func:`_untyped_folding`."""
@@ -172,6 +223,12 @@ class InlineFolding(InlineInlinables):
             def __init__(self, *args, **kwargs):
                 super().__init__(*args, **kwargs)
                 self._compiler_pipeline = _untyped_folding
+
+            def inline_ir(self, caller_ir, block, i, callee_ir, callee_freevars, arg_typs=None):
+                # the callee is a prepared sub-step (run_untyped_passes): copied once, not twice
+                with _copied_once(callee_ir):
+                    return super().inline_ir(caller_ir, block, i, callee_ir, callee_freevars,
+                                             arg_typs)
 
             def run_untyped_passes(self, func, enable_ssa=False):
                 # a sub-step's folded IR depends only on it and the run loop's switches, so
@@ -202,6 +259,7 @@ class Specialising(CompilerBase):
         # in registers
         self.state.flags.noalias = True
         pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        pm.passes = [(c, d) for c, d in pm.passes if c is not NopythonRewrites]
         pm.add_pass_after(FoldSwitches, RewriteSemanticConstants)
         _replace(pm, InlineInlinables, InlineFolding)
         pm.add_pass_after(FoldSwitches, InlineFolding)
