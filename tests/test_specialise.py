@@ -164,3 +164,18 @@ def test_a_run_uses_and_caches_its_own_loop():
     kp = layout.kernel_params(make_params(algorithm="dmmd_high_prior"), rec_samples=False)
     assert kernel.loop_for(kp).compiled
     assert gs.engine.kernel_cached([switches(kp)])
+
+
+def test_cold_steps_are_compiled_once_for_every_loop():
+    """The rarely run steps (jit.cold) are leaves, not inlined: the baseline's loop, dmmd's
+    and the rules' loop all call the same single compilation of each, taking the loops'
+    argument references (a loop's own copies would escape into them, ref.py)."""
+    from gammaswarm.engine import baseline, dmmd, failures, recording, world
+
+    for alg in ("baseline", "dmmd", "dmmd_sharing"):
+        gs.simulate(algorithm=alg, reps=1, max_ticks=2_000, termination="none")
+    for cold in (recording.write_row, recording.terminated, world.init, failures.next_breakdown):
+        sigs = list(cold.overloads)
+        assert len(sigs) == 1, (cold.py_func.__name__, sigs)
+        assert any("TupleRef" in str(t) for t in sigs[0]), sigs[0]
+    assert len(dmmd.start.overloads) == 1 and len(baseline.start.overloads) == 1

@@ -5,7 +5,7 @@
 ``base_rule``: the 8-16 events test over the last ``base_window`` visits to any area
 (POOLED) or over each area's own last ``base_window`` visits (PER_AREA)."""
 
-from .jit import step
+from .jit import cold, step
 
 from .belief import ceil_ticks, set_opinion
 from .choice import argmin_random
@@ -16,7 +16,7 @@ from .rng import randint
 SHARED, POOLED, PER_AREA = 0, 0, 1
 
 
-@step
+@cold
 def start(st, out, r, i, kp, tab):
     for k in range(kp.n_areas):
         st.a[r, i, k] = float("nan")

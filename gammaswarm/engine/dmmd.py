@@ -5,7 +5,7 @@ Each returns the robot's next timer key and whether its opinion changed
 (docs/model.md: "Communication and the vote", "Observation time", "Belief sharing",
 "Dissemination time")."""
 
-from .jit import step
+from .jit import cold, step
 
 from . import info_gain, nest, sharing, skip
 from .adoption import adopt_vote, after_belief_change
@@ -17,7 +17,7 @@ from .sensing import INTERARRIVAL
 from .rng import randint, uniform
 
 
-@step
+@cold
 def start(st, out, r, i, kp, tab):
     """Tick 0: robot i nests, undecided, at the prior, for a uniform first stay."""
     for k in range(kp.n_areas):

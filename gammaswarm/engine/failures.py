@@ -18,7 +18,7 @@ from ..seeding import BREAKDOWNS, risk_generator
 from . import nest
 from .world import NO_EVENT
 from .heap import MEASURING, NESTING, increase_key, key_robot, make_key
-from .jit import step
+from .jit import cold, step
 from .measuring import end_visit
 from .rng import uniform
 
@@ -49,7 +49,7 @@ def breakdown_schedule(p, seed: int, first_rep: int, reps: int):
     return ticks, robots, n
 
 
-@step
+@cold
 def next_breakdown(rk, r):
     """Tick of the next pending breakdown of repetition r (NO_EVENT if none)."""
     j = rk.n[r, NEXT_FAIL]

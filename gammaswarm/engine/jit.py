@@ -53,6 +53,16 @@ def leaf(fn):
     return disp
 
 
+def cold(fn):
+    """Decorator for sub-steps that run rarely (a repetition's start, a timeseries row, the
+    end-of-tick test): a leaf that takes the run loop's references (ref.py). Inlined, each
+    was compiled again, by Numba's slow Python-side passes, into every loop, for code that
+    runs once a repetition or once a row; as a leaf it is compiled once for every loop,
+    with every switch a runtime value (no switch is folded in a leaf; the results are the
+    same)."""
+    return leaf(fn)
+
+
 def spec_loop(fn):
     """The decorator of the run loop (kernel._build): compiled by specialise.Specialising
     (a run's switches folded in), without the wrappers that would let Python or C call it

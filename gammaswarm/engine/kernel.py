@@ -50,7 +50,13 @@ def _build(SWITCHES):
         ``gammaswarm.engine.run_batch`` calls it from worker threads with a few repetitions at
         a time (``run_on_threads``). The loop over repetitions is written here, in the one
         compiled function: a separate compiled loop calling a compiled ``run_rep`` would
-        compile the whole run loop a second time into its own machine code (~3 s more)."""
+        compile the whole run loop a second time into its own machine code (~3 s more).
+
+        The rarely run steps (``jit.cold``: a repetition's start, rows, the end-of-tick
+        test) are not inlined; they are handed the arguments ``kp_``, ``st_``, ... and never
+        the loop's own copies ``kp``, ``st``, ...: a copy handed to a call LLVM does not
+        inline escapes, and LLVM then reloads its fields after every store to any array
+        (1.1-1.45x per state change when the copies were handed)."""
         SWITCHES  # noqa: B018 -- the closure's cell: Numba's cache keys each loop by it
         kp = local(kp_)  # ref.py: fields kept in registers; specialise.FoldSwitches knows kp by it
         st, out, rk = local(st_), local(out_), local(rk_)
@@ -65,11 +71,11 @@ def _build(SWITCHES):
             st.cnt[r, K] = N
             for i in range(N):
                 if kp.controller == 0:
-                    h[i] = baseline.start(st, out, r, i, kp, tab)
+                    h[i] = baseline.start(st_, out_, r, i, kp_, tab)
                 else:
-                    h[i] = dmmd.start(st, out, r, i, kp, tab)
+                    h[i] = dmmd.start(st_, out_, r, i, kp_, tab)
             build_heap(h)
-            world.init(st, r, kp)
+            world.init(st_, r, kp_)
             st.fa_tick[r] = world.NO_EVENT
             rec = kp.record_every
             next_row = 0
@@ -77,7 +83,7 @@ def _build(SWITCHES):
             changed = False
             reason = TIMEOUT
             end = kp.max_ticks
-            tb = failures.next_breakdown(rk, r)
+            tb = failures.next_breakdown(rk_, r)
             # the world's next event changes only when one is delivered: asked for then, not at
             # every change of state (next_event applies due rate changes, so it is exact)
             tw, kw = world.NO_EVENT, -1
@@ -102,7 +108,7 @@ def _build(SWITCHES):
                     if changed:
                         if st.cnt[r, K] == 0 and rk.n[r, 0] > 0 and out.all_decided_tick[r] < 0:
                             out.all_decided_tick[r] = t_cur
-                        code = terminated(st, rk, r, kp)
+                        code = terminated(st_, rk_, r, kp_)
                         if code >= 0:
                             reason = code
                             end = t_cur
@@ -112,7 +118,7 @@ def _build(SWITCHES):
                 if t >= kp.max_ticks:
                     break
                 while next_row <= t:
-                    write_row(st, out, rk, r, next_row)
+                    write_row(st_, out_, rk_, r, next_row)
                     next_row += rec
                 if kp.sharing and st.n_pending[r] > 0 and (is_event or is_loss or t > st.pending_tick[r]
                                             or key_phase(key, B) != RETURNING):
@@ -122,13 +128,13 @@ def _build(SWITCHES):
                         sensing.false_alarm(st, out, r, t, kp)
                         continue
                     if kp.rec_events:
-                        log_event(st, out, r, ke, t)
+                        log_event(st_, out_, r, ke, t)
                     sensing.deliver_event(st, out, r, ke, t, kp)
                     world.advance(st, r, ke, kp)
                     ask = True
                 if (kp.failure_rate > 0.0 and is_loss) or (is_event and kp.damage_prob > 0.0):
                     changed |= failures.lose(st, rk, r, t, -1 if is_loss else ke, kp)
-                    tb = failures.next_breakdown(rk, r)
+                    tb = failures.next_breakdown(rk_, r)
                 if is_event or is_loss:
                     continue
                 i = key_robot(key, B)
@@ -158,9 +164,9 @@ def _build(SWITCHES):
                 changed |= ch
                 replace_top(h, new_key)
             while next_row < end:
-                write_row(st, out, rk, r, next_row)
+                write_row(st_, out_, rk_, r, next_row)
                 next_row += rec
-            write_row(st, out, rk, r, end)
+            write_row(st_, out_, rk_, r, end)
             out.end_tick[r] = end
             out.reason[r] = reason
 

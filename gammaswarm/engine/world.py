@@ -19,7 +19,7 @@ once it has delivered it. Controllers never draw hazard events.
 
 import math
 
-from .jit import leaf, step
+from .jit import cold, leaf, step
 from .rng import uniform
 
 NO_EVENT = 2**62
@@ -52,7 +52,7 @@ def _draw(st, r, k, origin, kp):
     st.ev_tick[r, k] = tick_of(u)
 
 
-@step
+@cold
 def init(st, r, kp):
     """Tick 0: every area's process starts at the initial rates."""
     st.w_seg[r] = 0
