@@ -229,7 +229,7 @@ def out_path(value: str | None, option: str = "--out"):
 # --- output ------------------------------------------------------------------------------
 
 #: what a first run on a fresh Numba cache is told (clitools.compile_note)
-COMPILE_NOTE = ("compiling the engine for this configuration: 3-10 s on 2 cores the first "
+COMPILE_NOTE = ("compiling the engine for this configuration: 2-10 s on 2 cores the first "
                 "time, once per kind of run (docs/architecture.md); later runs start at once")
 
 
