@@ -39,8 +39,9 @@ the twin; the seeds are fixed, so a pass is reproducible. Heavy tails (end_tick 
 ci_window0, timeouts) do not bias KS, which is rank based; they only cost power.
 
 Repetitions and runtime. The twin costs 2-100 ms per rep; R_REF is 200, and 120 for the
-four slowest scenarios (70-100 ms per rep). The file takes 85-120 s on the shared 2-core
-machine (twin ~85%).
+four slowest scenarios (70-100 ms per rep). The file's tests add up to ~330 s on the
+shared 2-core machine (twin ~85%), 170 s of wall time on the suite's two workers
+(pytest-xdist, pyproject.toml).
 
 Calibration. (1) A/A: the engine against itself (seeds 1000+i vs 2000+i, i < 8, same
 R and metrics): 1920 p-values, 4.2% below 0.05, 0.6% below 0.01, none below 0.001
