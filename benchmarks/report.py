@@ -239,7 +239,8 @@ def evaluate_targets(results: dict) -> list[dict]:
     worst = None
     if _ok(rv) and rv.get("ratio_vs_base"):
         alg, worst = max(rv["ratio_vs_base"].items(), key=lambda kv: kv[1])
-        facts = (f"per state change, this tree / {rv['base_revision']}, alternating processes: "
+        facts = (f"per state change, this tree / {rv['base_revision']}, alternating "
+                 + ("one-thread " if rv.get("threads") == 1 else "") + "processes: "
                  + ", ".join(f"{a} {r:.3g}x" for a, r in rv["ratio_vs_base"].items()) + f"; worst {alg}")
     else:
         facts = _why_not(rv) if not _ok(rv) else "no base revision measured"
@@ -328,7 +329,8 @@ def _section_revisions(rv) -> list[str]:
     if not _ok(rv):
         return out + [f"Not measured: {_why_not(rv)}.", ""]
     base = rv.get("base_revision")
-    out += [f"Engine time per state change (ns), median of {rv['rounds']} alternating processes per tree, "
+    one = "one-thread " if rv.get("threads") == 1 else ""
+    out += [f"Engine time per state change (ns), median of {rv['rounds']} alternating {one}processes per tree, "
             f"{rv['reps']} reps x {_e(rv['ticks'])} ticks, termination none, easy environment"
             + (f"; base = `{base}` (before the hazard-world layer)" if base else "") + ".", ""]
     head = rv["ns_per_change"]["head"]

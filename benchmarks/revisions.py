@@ -12,6 +12,13 @@ with every extension switched off run on both trees, the extension cases on this
 only (the base does not know their parameters). Per case a process reports the median
 engine time per state change (``meta["wall_s"] / meta["state_changes"]``) of a few
 repeats after a warm-up call.
+
+Every process runs its batches on one thread (``ONE_THREAD``). On the shared two-core
+machine a two-thread process is fast or slow as a whole, by up to 1.4x (14.3-21.5 ns per
+state change for one tree in nine processes, each stable within itself: the two threads'
+cores contend or not), which three rounds cannot average away; one-thread processes of
+one tree agree within 2-4% (e.g. dmmd 25.6-26.5 ns in six). Cost per state change is a
+property of the engine's code, so this is what an engine change is measured by.
 """
 
 from __future__ import annotations
@@ -74,8 +81,12 @@ def extract_revision(repo: Path, rev: str, dest: Path) -> None:
     subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
 
 
+#: the environment of every measured process: batches on one thread (module docstring)
+ONE_THREAD = {"GAMMASWARM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+
+
 def _run_tree(tree: Path, cache: Path | None, cases: list, sizes: dict, timeout: float) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree))
+    env = dict(os.environ, PYTHONPATH=str(tree), **ONE_THREAD)
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)
     spec = {"cases": cases, "reps": sizes["reps"], "ticks": sizes["ticks"], "repeats": sizes["repeats"],
@@ -113,7 +124,8 @@ def measure_revisions(cfg, repo: Path) -> dict:
         med = {name: {c: statistics.median(r["cases"][c]["ns_per_change"] for r in rr) for c, _ in cases[name]}
                for name, rr in runs.items()}
         out = {"status": "ok", "base_revision": base_rev if "base" in trees else None,
-               "reps": s["reps"], "ticks": s["ticks"], "rounds": s["rounds"], "ns_per_change": med,
+               "reps": s["reps"], "ticks": s["ticks"], "rounds": s["rounds"], "threads": 1,
+               "ns_per_change": med,
                "cold_first_call_s": {name: rr[0]["first_call_s"] for name, rr in runs.items()},
                "warm_first_call_s": {name: statistics.median(r["first_call_s"] for r in rr[1:])
                                      if len(rr) > 1 else None for name, rr in runs.items()},

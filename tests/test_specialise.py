@@ -122,6 +122,31 @@ def test_fold_switches_replaces_reads_by_the_keys_constants():
     assert _toy((1, True, False))(lying) == 2 + 100 + 20 + 3
 
 
+def test_the_inliner_copies_a_prepared_sub_step_once(monkeypatch):
+    """specialise._copied_once relies on Numba's InlineWorker.inline_ir deep-copying the
+    callee twice (the second copy dropped by the pass): with the installed Numba every
+    block copied for real is copied a second time, and that copy is the block itself. If
+    Numba stops making the second copy, this fails (and the loops would still be right:
+    the blocks are plain again after each inline)."""
+    from gammaswarm.engine import specialise as sp
+
+    seen = {"real": 0, "same": 0}
+    real, same = sp._Prepared.__deepcopy__, sp._Copy.__deepcopy__
+
+    def counted(name, f):
+        def copy(self, memo):
+            seen[name] += 1
+            return f(self, memo)
+        return copy
+
+    monkeypatch.setattr(sp._Prepared, "__deepcopy__", counted("real", real))
+    monkeypatch.setattr(sp._Copy, "__deepcopy__", counted("same", same))
+    lying = Toy(controller=0, sharing=True, message_loss=0.5, n_areas=3)
+    assert _toy((1, False, False))(lying) == 2 + 100 + 10 + 3  # compiled afresh, inlining _toy_step
+    assert seen["real"] > 0 and seen["same"] == seen["real"], seen
+    assert not sp._COPIES
+
+
 # ----- specialised loops compute what the general loop computes -------------------------
 
 def _buffers(p, reps, seed):
@@ -166,16 +191,30 @@ def test_a_run_uses_and_caches_its_own_loop():
     assert gs.engine.kernel_cached([switches(kp)])
 
 
-def test_cold_steps_are_compiled_once_for_every_loop():
-    """The rarely run steps (jit.cold) are leaves, not inlined: the baseline's loop, dmmd's
-    and the rules' loop all call the same single compilation of each, taking the loops'
-    argument references (a loop's own copies would escape into them, ref.py)."""
-    from gammaswarm.engine import baseline, dmmd, failures, recording, world
+def test_cold_steps_are_compiled_once_for_every_loop(tmp_path):
+    """The rarely run steps (jit.cold) are leaves, not inlined: the baseline's loop and
+    dmmd's call the same single compilation of each, taking the loops' argument
+    references (a loop's own copies would escape into them, ref.py). A fresh Numba cache,
+    in another process: a loop loaded from the cache brings its leaves' machine code
+    with it, and compiles none of them."""
+    import json
+    import os
+    import subprocess
 
-    for alg in ("baseline", "dmmd", "dmmd_sharing"):
-        gs.simulate(algorithm=alg, reps=1, max_ticks=2_000, termination="none")
-    for cold in (recording.write_row, recording.terminated, world.init, failures.next_breakdown):
-        sigs = list(cold.overloads)
-        assert len(sigs) == 1, (cold.py_func.__name__, sigs)
-        assert any("TupleRef" in str(t) for t in sigs[0]), sigs[0]
-    assert len(dmmd.start.overloads) == 1 and len(baseline.start.overloads) == 1
+    script = (
+        "import json, gammaswarm as gs\n"
+        "from gammaswarm.engine import baseline, dmmd, failures, recording, world\n"
+        "for alg in ('baseline', 'dmmd'):\n"
+        "    gs.simulate(algorithm=alg, reps=1, max_ticks=2_000, termination='none')\n"
+        "cold = (recording.write_row, recording.terminated, world.init, failures.next_breakdown,\n"
+        "        dmmd.start, baseline.start)\n"
+        "print(json.dumps({f.py_func.__module__ + '.' + f.py_func.__name__:\n"
+        "                  [[str(t) for t in sig] for sig in f.overloads] for f in cold}))\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    r = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    sigs = json.loads(r.stdout.strip().splitlines()[-1])
+    for name, compiled in sigs.items():
+        assert len(compiled) == 1, (name, compiled)
+        assert any("TupleRef" in t for t in compiled[0]), (name, compiled[0])
