@@ -13,11 +13,12 @@ only (the base does not know their parameters). Per case a process reports the m
 engine time per state change (``meta["wall_s"] / meta["state_changes"]``) of a few
 repeats after a warm-up call.
 
-Every process runs its batches on one thread (``ONE_THREAD``). On the shared two-core
-machine a two-thread process is fast or slow as a whole, by up to 1.4x (14.3-21.5 ns per
-state change for one tree in nine processes, each stable within itself: the two threads'
-cores contend or not), which three rounds cannot average away; one-thread processes of
-one tree agree within 2-4% (e.g. dmmd 25.6-26.5 ns in six). Cost per state change is a
+Every process runs its batches on one thread (``sweep.execute.ONE_THREAD``, as a sweep's
+workers do). On the shared two-core machine a two-thread process is fast or slow as a
+whole, by up to 1.4x (14.3-21.5 ns per state change for one tree in nine processes, each
+stable within itself: the two threads' cores contend or not), which three rounds cannot
+average away; one-thread processes of one tree agree within 2-4% (e.g. dmmd 25.6-26.5 ns
+in six). Cost per state change is a
 property of the engine's code, so this is what an engine change is measured by.
 """
 
@@ -81,11 +82,9 @@ def extract_revision(repo: Path, rev: str, dest: Path) -> None:
     subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
 
 
-#: the environment of every measured process: batches on one thread (module docstring)
-ONE_THREAD = {"GAMMASWARM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
-
-
 def _run_tree(tree: Path, cache: Path | None, cases: list, sizes: dict, timeout: float) -> dict:
+    from gammaswarm.sweep.execute import ONE_THREAD  # a sweep worker's environment too
+
     env = dict(os.environ, PYTHONPATH=str(tree), **ONE_THREAD)
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)

@@ -20,7 +20,6 @@ MAX_WORKERS = 4
 
 def pytest_xdist_auto_num_workers(config):
     """``-n auto``: one worker per core this process may use, at most MAX_WORKERS."""
-    import os
+    from gammaswarm.system import usable_cores
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, min(MAX_WORKERS, cores or 1))
+    return min(MAX_WORKERS, usable_cores())

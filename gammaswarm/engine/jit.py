@@ -34,7 +34,8 @@ class _Leaf(CPUDispatcher):
 
 def leaf(fn):
     """Decorator for small functions of scalars and single arrays (rng, heap, quantiles):
-    compiled once, shared by every run loop (LLVM inlines them where it pays).
+    compiled once, shared by every run loop (LLVM inlines them where it pays). ``cold``
+    steps are leaves too, of the run loop's references.
 
     Called from compiled code with a constant argument (``make_key(t, NESTING, ..)``),
     Numba would compile a separate version for that constant's literal type: ~0.1 s of a
