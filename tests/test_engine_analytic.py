@@ -64,6 +64,45 @@ def visits_of(samples: pd.DataFrame) -> list[dict]:
     return out
 
 
+# ============================================================================ timers
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 50, 64, 65, 1000])
+def test_timer_tree_gives_every_timer_in_order(n):
+    """heap.py: after any sequence of set_key, ``earliest`` is the smallest key set, the
+    robot's leaf holds its own key, and taking the earliest and setting its robot's next
+    key (the run loop's step) hands out every robot's timers in key order."""
+    from gammaswarm.engine import heap
+
+    rng = np.random.default_rng(n)
+    h = np.empty(heap.slots(n), dtype=np.int64)
+    assert h.size == 2 * max(1, 1 << (n - 1).bit_length()) and h.size >= 2 * n
+    bits = max(1, (n - 1).bit_length())
+    heap.reset(h)
+    keys = {}
+    for i in rng.permutation(n):
+        keys[i] = heap.make_key(int(rng.integers(0, 1000)), int(rng.integers(0, 4)), i, bits)
+        heap.set_key(h, i, keys[i])
+        assert heap.earliest(h) == min(keys.values())
+    taken = []
+    for _ in range(20 * n):
+        key = heap.earliest(h)
+        assert key == min(keys.values())
+        i = heap.key_robot(key, bits)
+        assert heap.key_of(h, i) == key
+        taken.append(key)
+        # the robot's next timer, at or after this one (a state lasts at least a tick)
+        nxt = heap.make_key(heap.key_tick(key, bits) + int(rng.integers(1, 500)),
+                            int(rng.integers(0, 4)), i, bits)
+        keys[i] = nxt
+        heap.set_key(h, i, nxt)
+        if n > 1 and rng.random() < 0.1:  # another robot's timer pushed back (failures.py)
+            j = int(rng.integers(0, n))
+            keys[j] = max(keys[j], heap.make_key(5000, 0, j, bits))
+            heap.set_key(h, j, keys[j])
+    assert taken == sorted(taken)
+    assert (h[h.size // 2 + n:] == heap.EMPTY).all()
+
+
 # ============================================================================ (a) events
 
 def test_events_per_visit_are_poisson():

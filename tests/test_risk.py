@@ -167,10 +167,11 @@ def test_a_loss_can_complete_a_consensus():
 
 def test_engine_bookkeeping_after_losses():
     """Inside the engine after runs with losses: the nest counts by opinion (the ballots a
-    new arrival would hear), the visitor lists, the belief sums and the heap hold exactly
-    the survivors; a destroyed robot's timer is past every tick."""
+    new arrival would hear), the visitor lists, the belief sums and the timer tree hold
+    exactly the survivors; a destroyed robot's timer is past every tick."""
     from gammaswarm.engine import _run, kernel_params
     from gammaswarm.engine.failures import LOST, breakdown_schedule
+    from gammaswarm.engine.heap import EMPTY
     from gammaswarm.seeding import rep_states, risk_states, sense_states, world_states
 
     for name in ("sharing_easy", "dmmd_easy"):
@@ -195,8 +196,14 @@ def test_engine_bookkeeping_after_losses():
                 ins = np.flatnonzero(st.in_sums[r])
                 assert not dead[ins].any() and st.n_sums[r] == len(ins)
                 assert np.allclose(st.sum_a[r], st.a[r, ins].sum(axis=0), rtol=1e-9)
-            ticks = st.heap[r] >> (kp.robot_bits + 2)          # heap.py's key packing
-            robots = st.heap[r] & ((1 << kp.robot_bits) - 1)
+            tree = st.heap[r]                                   # heap.py's tournament tree
+            P = tree.size // 2
+            assert (tree[1:P] == np.minimum(tree[2:2 * P:2], tree[3:2 * P:2])).all()
+            assert (tree[P + p.n_robots:] == EMPTY).all()
+            keys = tree[P:P + p.n_robots]
+            ticks = keys >> (kp.robot_bits + 2)                 # heap.py's key packing
+            robots = keys & ((1 << kp.robot_bits) - 1)
+            assert (robots == np.arange(p.n_robots)).all()      # robot i's key at leaf P + i
             assert sorted(robots) == list(range(p.n_robots))
             assert (ticks[dead[robots]] == kp.never_tick).all()
             assert (ticks[~dead[robots]] < kp.never_tick).all()

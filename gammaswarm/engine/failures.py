@@ -17,7 +17,7 @@ import numpy as np
 from ..seeding import BREAKDOWNS, risk_generator
 from . import nest
 from .world import NO_EVENT
-from .heap import MEASURING, NESTING, increase_key, key_robot, make_key
+from .heap import MEASURING, NESTING, make_key, set_key
 from .jit import cold, step
 from .measuring import end_visit
 from .rng import uniform
@@ -73,11 +73,7 @@ def destroy(st, rk, r, i, t, kp):
     rk.lost_tick[r, i] = t
     if rk.out[r, FIRST_LOSS] < 0:
         rk.out[r, FIRST_LOSS] = t
-    h = st.heap[r]
-    for s in range(h.shape[0]):
-        if key_robot(h[s], kp.robot_bits) == i:
-            increase_key(h, s, make_key(kp.never_tick, NESTING, i, kp.robot_bits))
-            break
+    set_key(st.heap[r], i, make_key(kp.never_tick, NESTING, i, kp.robot_bits))
 
 
 @step

@@ -1,18 +1,37 @@
-"""Binary min-heap of int64 timer keys, one entry per robot.
+"""Timer keys, one per robot, in a tournament tree: every state change reads the
+earliest timer and replaces it by the same robot's next one.
 
 A key packs (tick, phase, robot) as ``tick << (b + 2) | phase << b | robot``, with ``b``
 bits for the robot index (``KernelParams.robot_bits``; shifts, not divisions, because
-every state change decodes a key), so popping keys
-in order processes a tick's transitions in the order of docs/model.md ("Order within a
-tick"): phase first, robot index second. Every robot always has exactly one pending
-timer, so the heap never grows: a transition replaces the top with the robot's next key.
-Cost per state change is O(log N), which keeps swarms of 10^4 robots affordable.
+every state change decodes a key), so taking keys in order processes a tick's
+transitions in the order of docs/model.md ("Order within a tick"): phase first, robot
+index second. Keys are distinct (each holds its robot), so the earliest is one key.
+
+The tree is an array of ``2 P`` keys, P the power of 2 at or above the number of robots
+N (``slots``): robot i's key is leaf ``P + i``, leaves past N hold ``EMPTY``, and every
+internal node j holds the smaller of its children ``2 j`` and ``2 j + 1``, so node 1 holds
+the earliest timer. Setting a robot's key recomputes the log2(P) nodes above its leaf:
+one load and one minimum per level, the same work whatever the keys. (A binary heap
+does as many levels, but which of two children is smaller and where a sift stops are
+coin tosses to the branch predictor: 1.3-2x the cost per state change where timers of
+every length mix, as under belief sharing; docs/architecture.md.) Cost per state change
+is O(log N), which keeps swarms of 10^4 robots affordable.
 """
+
+import numpy as np
 
 from .jit import leaf
 
 # phase = the state being left when the timer expires (docs/model.md, order within a tick)
 NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
+
+#: the key of a leaf no robot holds: after every key (keys use at most 62 bits, layout.py)
+EMPTY = np.iinfo(np.int64).max
+
+
+def slots(n_robots: int) -> int:
+    """Length of the tree for ``n_robots`` robots (layout.py allocates it)."""
+    return 2 * (1 << max(0, n_robots - 1).bit_length())
 
 
 @leaf
@@ -36,37 +55,30 @@ def key_robot(key, bits):
 
 
 @leaf
-def _sift_down(h, i, key):
-    """Place ``key`` at slot i or below, moving smaller children up."""
-    n = h.shape[0]
-    while True:
-        c = 2 * i + 1
-        if c >= n:
-            break
-        if c + 1 < n and h[c + 1] < h[c]:
-            c += 1
-        if h[c] >= key:
-            break
-        h[i] = h[c]
-        i = c
-    h[i] = key
+def earliest(h):
+    """The earliest key."""
+    return h[1]
 
 
 @leaf
-def replace_top(h, key):
-    """Replace the smallest key by ``key`` and restore the heap."""
-    _sift_down(h, 0, key)
+def key_of(h, i):
+    """Robot i's key."""
+    return h[(h.shape[0] >> 1) + i]
 
 
 @leaf
-def build(h):
-    """Turn an arbitrary array of keys into a heap (Floyd's method)."""
-    for start in range(h.shape[0] // 2 - 1, -1, -1):
-        _sift_down(h, start, h[start])
+def set_key(h, i, key):
+    """Robot i's timer becomes ``key``; the nodes above its leaf are recomputed."""
+    j = (h.shape[0] >> 1) + i
+    h[j] = key
+    while j > 1:
+        key = min(key, h[j ^ 1])
+        j >>= 1
+        h[j] = key
 
 
 @leaf
-def increase_key(h, i, key):
-    """Raise the key at slot i to ``key`` (>= the old one) and restore the heap (failures.py:
-    a destroyed robot's timer is pushed past every tick)."""
-    _sift_down(h, i, key)
+def reset(h):
+    """Every node EMPTY: no robot has a timer yet."""
+    for j in range(h.shape[0]):
+        h[j] = EMPTY

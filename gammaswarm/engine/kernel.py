@@ -1,6 +1,6 @@
 """The run loop: advance a repetition from one state change to the next.
 
-The next change is the earliest of the heap's top timer, the world's next hazard event
+The next change is the earliest of the robots' timers (heap.py), the world's next hazard event
 (engine/world.py, every area, watched or not) and the next false alarm (sensing.py); at
 equal ticks timers come first, then real events, then false alarms (docs/model.md, "Order
 within a tick"). A
@@ -32,8 +32,8 @@ from .ref import TupleRef, local, ref
 from .specialise import folded, switches
 
 from . import baseline, dmmd, failures, sensing, world
-from .heap import LEAVING, MEASURING, NESTING, RETURNING, key_phase, key_robot, key_tick, replace_top
-from .heap import build as build_heap
+from .heap import LEAVING, MEASURING, NESTING, RETURNING, earliest, key_phase, key_robot, key_tick
+from .heap import reset, set_key
 from .nest import flush_pending
 from .recording import TIMEOUT, log_event, terminated, write_row
 
@@ -69,12 +69,12 @@ def _build(SWITCHES):
             tally = st.scratch_i[r]
             h = st.heap[r]
             st.cnt[r, K] = N
+            reset(h)
             for i in range(N):
                 if kp.controller == 0:
-                    h[i] = baseline.start(st_, out_, r, i, kp_, tab)
+                    set_key(h, i, baseline.start(st_, out_, r, i, kp_, tab))
                 else:
-                    h[i] = dmmd.start(st_, out_, r, i, kp_, tab)
-            build_heap(h)
+                    set_key(h, i, dmmd.start(st_, out_, r, i, kp_, tab))
             world.init(st_, r, kp_)
             st.fa_tick[r] = world.NO_EVENT
             rec = kp.record_every
@@ -92,7 +92,7 @@ def _build(SWITCHES):
                 if ask:  # one call site: the loop compiles next_event once
                     tw, kw = world.next_event(st, r, kp)
                     ask = False
-                key = h[0]
+                key = earliest(h)
                 t = key_tick(key, B)
                 te, ke = tw, kw
                 if kp.false_alarm_rate > 0.0 and st.fa_tick[r] < te:
@@ -162,7 +162,7 @@ def _build(SWITCHES):
                     rk.out[r, 1] += 1  # a visit skipped (skip.py; failures.SKIPS)
                 out.n_changes[r] += 1
                 changed |= ch
-                replace_top(h, new_key)
+                set_key(h, i, new_key)
             while next_row < end:
                 write_row(st_, out_, rk_, r, next_row)
                 next_row += rec

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..params import ConfigError, Params
 from . import adoption, baseline, info_gain, sensing, sharing
+from .heap import slots
 
 CONTROLLERS = {"baseline": 0, "dmmd": 1}
 ESTIMATORS = {"interarrival": sensing.INTERARRIVAL, "exposure": sensing.EXPOSURE}
@@ -77,7 +78,7 @@ State = namedtuple("State", [
     "opinion",      # int64  -1 undecided
     "op_src",       # int8   where the opinion came from (adoption.py: separation or vote)
     "bcast",        # int64  opinion broadcast during the current/last nest stay
-    "heap",         # int64  [R, N] timer keys (heap.py)
+    "heap",         # int64  [R, heap.slots(N)] timer keys, a tournament tree (heap.py)
     "t_obs",        # int64  current visit's observation time
     "last_ev",      # int64  arrival tick, then tick of the last event seen this visit
     "visit_n",      # int64  events seen this visit
@@ -211,7 +212,7 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
     return State(
         phase=z(R, N, dtype=np.int8), target=z(R, N), opinion=np.full((R, N), -1, i64),
         op_src=z(R, N, dtype=np.int8),
-        bcast=np.full((R, N), -1, i64), heap=z(R, N), t_obs=z(R, N), last_ev=z(R, N),
+        bcast=np.full((R, N), -1, i64), heap=z(R, slots(N)), t_obs=z(R, N), last_ev=z(R, N),
         visit_n=z(R, N), work_a=z(R, N, dtype=f64), work_b=z(R, N, dtype=f64),
         nest_start=np.full((R, N), -1, i64), last_exit=np.full((R, N), -1, i64),
         list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, K, dtype=f64),

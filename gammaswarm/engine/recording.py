@@ -15,7 +15,7 @@ def write_row(st, out, rk, r, tick):
     for k in range(st.cnt.shape[1]):
         out.ts_counts[r, n, k] = st.cnt[r, k]
     out.ts_events[r, n] = out.events_observed[r]
-    rk.ts_lost[r, n] = st.heap.shape[1] - rk.n[r, 0]  # robots lost so far (failures.py)
+    rk.ts_lost[r, n] = st.phase.shape[1] - rk.n[r, 0]  # robots lost so far (failures.py)
     out.ts_len[r] = n + 1
 
 
