@@ -88,7 +88,7 @@ def test_timer_tree_gives_every_timer_in_order(n):
         key = heap.earliest(h)
         assert key == min(keys.values())
         i = heap.key_robot(key, bits)
-        assert heap.key_of(h, i) == key
+        assert h[h.size // 2 + i] == key  # robot i's leaf
         taken.append(key)
         # the robot's next timer, at or after this one (a state lasts at least a tick)
         nxt = heap.make_key(heap.key_tick(key, bits) + int(rng.integers(1, 500)),

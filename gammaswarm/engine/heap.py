@@ -13,9 +13,9 @@ internal node j holds the smaller of its children ``2 j`` and ``2 j + 1``, so no
 the earliest timer. Setting a robot's key recomputes the log2(P) nodes above its leaf:
 one load and one minimum per level, the same work whatever the keys. (A binary heap
 does as many levels, but which of two children is smaller and where a sift stops are
-coin tosses to the branch predictor: 1.3-2x the cost per state change where timers of
-every length mix, as under belief sharing; docs/architecture.md.) Cost per state change
-is O(log N), which keeps swarms of 10^4 robots affordable.
+coin tosses to the branch predictor: 1.25-1.5x the cost per state change, most where
+timers of every length mix, as under belief sharing; docs/architecture.md.) Cost per
+state change is O(log N), which keeps swarms of 10^4 robots affordable.
 """
 
 import numpy as np
@@ -58,12 +58,6 @@ def key_robot(key, bits):
 def earliest(h):
     """The earliest key."""
     return h[1]
-
-
-@leaf
-def key_of(h, i):
-    """Robot i's key."""
-    return h[(h.shape[0] >> 1) + i]
 
 
 @leaf

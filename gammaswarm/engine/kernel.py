@@ -1,12 +1,12 @@
 """The run loop: advance a repetition from one state change to the next.
 
-The next change is the earliest of the robots' timers (heap.py), the world's next hazard event
-(engine/world.py, every area, watched or not) and the next false alarm (sensing.py); at
-equal ticks timers come first, then real events, then false alarms (docs/model.md, "Order
-within a tick"). A
-10^7-tick run has ~10^5 changes, so cost scales with changes, never with ticks.
-Repetitions are independent and run in parallel (threads, each entering the loop through
-the nogil ``_enter``), each with its own random streams and its own slice of every buffer.
+The next change is the earliest of the robots' timers (heap.py), the world's next hazard
+event (engine/world.py, every area, watched or not) and the next false alarm (sensing.py);
+at equal ticks timers come first, then real events, then false alarms (docs/model.md,
+"Order within a tick"). A 10^7-tick run has ~10^5 changes, so cost scales with changes,
+never with ticks. Repetitions are independent and run in parallel (threads, each
+entering the loop through the nogil ``_enter``), each with its own random streams and its
+own slice of every buffer.
 
 The loop is compiled once per key of ``specialise.switches`` (the controller, and which
 groups of switches are all off), with those switches folded in: :func:`loop_for`.
