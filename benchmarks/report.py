@@ -22,7 +22,7 @@ EXPLANATIONS: dict[str, str] = {
         "against the naive masked-update variant and against the SPEC anchor the engine is "
         "well past 2000x. Against this faster baseline the engine's cost per state change "
         "(the facts column) would have to fall by the ratio shown; what remains per change "
-        "is the heap update, the random draws and the buffer writes the model needs."),
+        "is the timer update, the random draws and the buffer writes the model needs."),
     "first_run": (
         "Why: the seven algorithms need three run loops (engine/specialise.py: the baseline; "
         "dmmd and dmmd_high_prior; the proposed rules), compiled one after another in one "
