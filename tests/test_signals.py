@@ -39,13 +39,20 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _default_sigint() -> None:
+    """In the child before exec: Ctrl-C back to its default. A shell starts a background
+    job (`pytest ... &`) with SIGINT ignored, children inherit that, and Python then
+    leaves it ignored, as a command started that way should."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Command:
     """A gammaswarm command in its own session, its stderr collected line by line."""
 
     def __init__(self, *args: str):
         self.proc = subprocess.Popen([sys.executable, "-m", "gammaswarm", *args], start_new_session=True,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                     env=os.environ | {"COLUMNS": "40"})
+                                     env=os.environ | {"COLUMNS": "40"}, preexec_fn=_default_sigint)
         self.lines: list[str] = []
         self.reader = threading.Thread(target=lambda: self.lines.extend(self.proc.stderr), daemon=True)
         self.reader.start()
