@@ -18,8 +18,8 @@ workers do). On the shared two-core machine a two-thread process is fast or slow
 whole, by up to 1.4x (14.3-21.5 ns per state change for one tree in nine processes, each
 stable within itself: the two threads' cores contend or not), which three rounds cannot
 average away; one-thread processes of one tree agree within 2-4% (e.g. dmmd 25.6-26.5 ns
-in six). Cost per state change is a
-property of the engine's code, so this is what an engine change is measured by.
+in six). Cost per state change is a property of the engine's code, so this is what an
+engine change is measured by.
 """
 
 from __future__ import annotations
