@@ -7,6 +7,11 @@ each step. It shares no model code with the compiled engine (``gammaswarm/engine
 it uses only ``params``, ``result`` and ``seeding``. The fast engine is tested
 statistically against it.
 
+A repetition's state is one :class:`RefState`; each transition is a function of it
+(``leave_nest``, ``end_visit``, ``enter_area``, ``enter_nest``, as the engine's
+``dmmd.py`` and ``baseline.py`` have them), each step of a tick another (``transitions``,
+``hazards``, ``terminated``), and :func:`run_rep` only walks the ticks.
+
 Hazard events: :class:`World` walks every area's event times tick by tick, watched or
 not, each area from its own NumPy Generator seeded from (seed, rep, area): exponential
 or Weibull gaps, a redraw from the change tick at each ``rate_changes`` row.
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.special import gammaincinv
@@ -38,7 +44,7 @@ from .params import Params
 from .result import REASON_CODE, RepRecord
 from .seeding import BREAKDOWNS, DAMAGE, rep_generator, risk_generator, sense_generator, world_generators
 
-__all__ = ["run_batch", "run_rep", "credible_interval", "opinion_from_belief",
+__all__ = ["run_batch", "run_rep", "RefState", "credible_interval", "opinion_from_belief",
            "opinion_after_belief_change", "majority_vote", "visit_samples", "AreaBelief",
            "confidence_share", "info_gain_target", "wrong_probability", "skips_visit",
            "breakdown_ticks", "CONTROLLERS"]
@@ -401,7 +407,440 @@ class Robot:
 
 
 # ---------------------------------------------------------------------------------
-# one repetition
+# one repetition: its state (RefState) and one function per transition, as the engine's
+# dmmd.py and baseline.py have them
+
+
+@dataclass(eq=False)
+class RefState:
+    """Everything one repetition of the twin holds: the settings read from Params, the
+    random sources, the robots and their schedule, the run totals and the records."""
+
+    p: Params
+    baseline: bool
+    sharing: bool
+    rnd: _Randoms
+    world: World
+    senses: Senses
+    bots: list
+    damage_rng: np.random.Generator | None
+    samples: bool = False
+    events: bool = False
+    visit_log: list | None = None
+    nest_log: dict | None = None
+    breakdowns: dict = field(default_factory=dict)   # tick -> robots that break down then
+    schedule: dict = field(default_factory=dict)     # tick -> robots whose state ends then
+    nesting: set = field(default_factory=set)        # ids of robots Nesting now
+    changed: bool = False     # an opinion changed, or a robot was lost, this tick
+    tot_events: int = 0
+    tot_exposed: int = 0
+    sum_t_obs: float = 0.0
+    n_t_obs: int = 0
+    sum_t_diss: float = 0.0
+    n_t_diss: int = 0
+    all_decided_tick: int = -1
+    n_lost: int = 0
+    first_loss: int = -1
+    skipped: int = 0
+    end_tick: int = 0
+    reason: int = 0
+    s_robot: list = field(default_factory=list)   # the samples table
+    s_area: list = field(default_factory=list)
+    s_tick: list = field(default_factory=list)
+    s_x: list = field(default_factory=list)
+    s_fa: list = field(default_factory=list)
+    e_tick: list = field(default_factory=list)    # the events table
+    e_area: list = field(default_factory=list)
+    e_watch: list = field(default_factory=list)
+    ts_tick: list = field(default_factory=list)   # the time series
+    ts_counts: list = field(default_factory=list)
+    ts_events: list = field(default_factory=list)
+    ts_lost: list = field(default_factory=list)
+
+    @property
+    def K(self) -> int:
+        return self.p.n_areas
+
+    @property
+    def N(self) -> int:
+        return self.p.n_robots
+
+
+def new_state(p: Params, rng: np.random.Generator, world: World | None, senses: Senses | None,
+              risk: tuple | None, **records) -> RefState:
+    """Tick 0: every robot nests, undecided, for a uniform first stay; breakdown ticks
+    drawn from the risk stream."""
+    alg = get_algorithm(p.algorithm)
+    if alg.controller not in CONTROLLERS:
+        raise NotImplementedError(f"the reference twin implements the controllers "
+                                  f"{', '.join(CONTROLLERS)}; not {alg.controller!r}")
+    K, N = p.n_areas, p.n_robots
+    baseline = alg.controller == "baseline"
+    rnd = _Randoms(rng)
+    world = world if world is not None else World(p, [rng] * K)
+    senses = senses if senses is not None else Senses(p, rng)
+    first = rng.integers(1, p.init_wait_max + 1, size=N).tolist()
+    bots = [Robot(i, K, p, int(first[i]), baseline) for i in range(N)]
+    if (p.failure_rate > 0 or p.damage_prob > 0) and risk is None:
+        raise ValueError("failure_rate and damage_prob need the risk stream (risk=...)")
+    s = RefState(p=p, baseline=baseline, sharing=alg.sharing, rnd=rnd, world=world,
+                 senses=senses, bots=bots, damage_rng=risk[1] if p.damage_prob > 0 else None,
+                 end_tick=p.max_ticks, reason=REASON_CODE["timeout"], **records)
+    for i, tb in enumerate(breakdown_ticks(risk[0], N, p.failure_rate) if p.failure_rate > 0 else []):
+        if tb < p.max_ticks:
+            s.breakdowns.setdefault(tb, []).append(bots[i])
+    for r in bots:
+        s.schedule.setdefault(r.end, []).append(r)
+    if s.nest_log is not None:
+        s.nest_log["stays"] = [(r.idx, 0, r.end, UNDECIDED) for r in bots] if not baseline else []
+        s.nest_log["votes"] = []
+    s.nesting = set(range(N))
+    return s
+
+
+def counts_now(s: RefState) -> list:
+    """Robots per opinion (last: undecided), survivors only."""
+    c = [0] * (s.K + 1)
+    for r in s.bots:
+        if r.lost < 0:
+            c[r.opinion if r.opinion >= 0 else s.K] += 1
+    return c
+
+
+def destroy(s: RefState, r: Robot, t: int) -> None:
+    """A robot is destroyed: it leaves the nest and its area, its timer is dropped."""
+    s.nesting.discard(r.idx)
+    r.state = LOST
+    r.lost = t
+    s.n_lost += 1
+    if s.first_loss < 0:
+        s.first_loss = t
+    s.changed = True
+
+
+def set_opinion(s: RefState, r: Robot, op: int) -> None:
+    if op != r.opinion:
+        r.opinion = op
+        s.changed = True
+
+
+def recompute_opinion(s: RefState, r: Robot) -> None:
+    """After a belief change: the separation test decides, except that under
+    adopt_rule = sticky an opinion adopted from a vote is kept while the intervals
+    do not separate."""
+    a, b = r.ab()
+    op, r.from_vote = opinion_after_belief_change(
+        r.opinion, r.from_vote, opinion_from_belief(a, b, s.p.separation_level),
+        s.p.adopt_rule == "sticky")
+    set_opinion(s, r, op)
+
+
+def put(s: RefState, r: Robot, state: int, t: int, duration: int) -> None:
+    r.state = state
+    r.start = t
+    r.end = t + duration
+    s.schedule.setdefault(r.end, []).append(r)
+
+
+def intervals(s: RefState, r: Robot) -> tuple[list, list]:
+    los, his = [], []
+    for bl in r.belief:
+        lo, hi = credible_interval(bl.a, bl.b, s.p.ci_level)
+        los.append(lo)
+        his.append(hi)
+    return los, his
+
+
+def dissemination_time(s: RefState, r: Robot) -> int:
+    p = s.p
+    los, his = intervals(s, r)
+    widths = [hi - lo for lo, hi in zip(los, his)]
+    if p.diss_width == "opinion" and r.opinion >= 0:
+        width = widths[r.opinion]
+    else:
+        width = max(widths)
+    w = width / p.time_scale
+    return max(1, math.ceil(min(p.c_diss / (w + p.diss_offset), p.t_diss_max)))
+
+
+# --- step 1: Nesting ends -> Leaving (choose the target; vote) -----------------------
+
+def leave_nest(s: RefState, r: Robot, t: int) -> None:
+    p = s.p
+    if not s.baseline and p.skip_margin > 0 and min(r.events) >= p.warmup_samples:
+        los, his = intervals(s, r)
+        if skips_visit(r.opinion, los, his, p.skip_margin):
+            # the same stay goes on (heard, start and broadcast kept)
+            s.skipped += 1
+            r.end = t + dissemination_time(s, r)
+            s.schedule.setdefault(r.end, []).append(r)
+            return
+    s.nesting.discard(r.idx)
+    if s.nest_log is not None and not s.baseline:
+        s.nest_log["votes"].append((r.idx, r.start, t, dict(r.heard)))
+    r.target = baseline_target(s, r) if s.baseline else dmmd_target(s, r)
+    r.heard = {}
+    put(s, r, LEAVING, t, p.travel_ticks)
+
+
+def baseline_target(s: RefState, r: Robot) -> int:
+    """Uniform, unless the robot's visit counts differ by more than base_balance: then
+    uniform over its least-visited areas."""
+    K = s.K
+    lo_v, hi_v = min(r.visits), max(r.visits)
+    if hi_v - lo_v > s.p.base_balance:
+        return s.rnd.choice([k for k in range(K) if r.visits[k] == lo_v])
+    return s.rnd.index(K)
+
+
+def dmmd_target(s: RefState, r: Robot) -> int:
+    """Warm-up (the least-sampled areas), else the vote over the heard ballots (with
+    message_loss, vote_adopt and target_rule)."""
+    p, K, rnd = s.p, s.K, s.rnd
+    fewest = min(r.events)
+    if fewest < p.warmup_samples:
+        return rnd.choice([k for k in range(K) if r.events[k] == fewest])
+    ballots = [r.heard[j] for j in sorted(r.heard) if r.heard[j] >= 0]
+    if p.message_loss > 0.0:
+        ballots = [o for o in ballots if rnd.uniform() >= p.message_loss]
+    tally = [ballots.count(k) + (r.opinion == k) for k in range(K)]
+    gain = None   # target_rule = info_gain: an undecided robot or a tied vote
+    if p.target_rule == "info_gain" and (r.opinion < 0 or tally.count(max(tally)) > 1):
+        a, b = r.ab()
+        gain = info_gain_target(a, b, intervals(s, r)[1], p.obs_factor, rnd.choice)
+    target = majority_vote(r.opinion, ballots, K, rnd.choice)
+    if p.vote_adopt and ballots:
+        set_opinion(s, r, target)     # the vote's winner, whatever the target
+        r.from_vote = True
+    return gain if gain is not None else target
+
+
+# --- step 2: Measuring ends -> Returning (belief update, opinion) ---------------------
+
+def end_visit(s: RefState, r: Robot, t: int) -> None:
+    k = r.target
+    smp = visit_samples(r.start, r.visit_events)
+    r.visits[k] += 1
+    if s.visit_log is not None:
+        s.visit_log.append((r.idx, k, r.start, r.t_obs, len(smp)))
+    if s.baseline:
+        baseline_update(s, r, k, len(smp))
+    else:
+        dmmd_update(s, r, k, smp)
+    r.visit_events = []
+    put(s, r, RETURNING, t, s.p.travel_ticks)
+
+
+def baseline_update(s: RefState, r: Robot, k: int, n: int) -> None:
+    """The baseline's timer adapts to the visit's n events; with enough visits and the
+    last visits' events within lo..hi, the opinion is the area of the lowest rate."""
+    p, K = s.p, s.K
+    j = k if p.base_timer == "per_area" else 0
+    if n > 1:
+        r.T[j] = max(1.0, r.T[j] * (1.0 - 0.01 * n))
+    elif n == 1:
+        r.T[j] = 1.01 * r.T[j]
+    else:
+        r.T[j] = 1.05 * r.T[j]
+    r.last_visits.append(n)
+    r.area_visits[k].append((n, r.t_obs))
+    if p.base_rule == "per_area":   # each area's own last visits hold lo..hi events
+        in_range = all(p.base_events_lo <= sum(v[0] for v in r.area_visits[jj])
+                       <= p.base_events_hi for jj in range(K))
+    else:                           # the last visits to any area do
+        in_range = p.base_events_lo <= sum(r.last_visits) <= p.base_events_hi
+    if min(r.visits) >= p.base_min_visits and in_range:
+        best, best_rate = -1, math.inf
+        for j in range(K):
+            ev = sum(v[0] for v in r.area_visits[j])
+            ticks = sum(v[1] for v in r.area_visits[j])
+            rate = ev / ticks
+            if rate < best_rate:
+                best, best_rate = j, rate
+        set_opinion(s, r, best)
+
+
+def dmmd_update(s: RefState, r: Robot, k: int, smp: list) -> None:
+    """The visit's samples enter area k's belief (interarrival: one per event, no change
+    without events; exposure: (n, t_obs)); then the opinion is recomputed."""
+    bl = r.belief[k]
+    if s.p.estimator == "interarrival":
+        for x, _, _ in smp:
+            bl.add_interarrival(float(x))
+        if smp:
+            recompute_opinion(s, r)
+    else:
+        bl.add_exposure(len(smp), r.t_obs)
+        recompute_opinion(s, r)
+
+
+# --- step 3: Leaving ends -> Measuring (t_obs fixed) ---------------------------------
+
+def enter_area(s: RefState, r: Robot, t: int) -> None:
+    p = s.p
+    if s.baseline:
+        t_obs = max(1, math.ceil(r.T[r.target if p.base_timer == "per_area" else 0]))
+    else:
+        bl = r.belief[r.target]
+        _, hi = credible_interval(bl.a, bl.b, p.ci_level)
+        t_obs = max(1, math.ceil(p.obs_factor * hi))
+    r.t_obs = t_obs
+    r.visit_events = []
+    s.sum_t_obs += t_obs
+    s.n_t_obs += 1
+    put(s, r, MEASURING, t, t_obs)
+
+
+# --- step 4: Returning ends -> Nesting (sharing, opinion, t_diss) --------------------
+
+def enter_nest(s: RefState, r: Robot, t: int) -> None:
+    p = s.p
+    if s.baseline:
+        stay = 1 + s.rnd.index(p.init_wait_max)
+    else:
+        if s.sharing:
+            share(s, r, t)
+        stay = dissemination_time(s, r)
+        s.sum_t_diss += stay
+        s.n_t_diss += 1
+    r.bcast = r.opinion
+    r.heard = {}
+    put(s, r, NESTING, t, stay)
+    if s.nest_log is not None and not s.baseline:
+        s.nest_log["stays"].append((r.idx, t, r.end, r.bcast))
+    s.nesting.add(r.idx)
+
+
+def share(s: RefState, r: Robot, t: int) -> None:
+    """dmmd_sharing: the arriving robot moves towards the beliefs of the robots already
+    nesting before tick t and still nesting now (share_rule mean or confidence)."""
+    p, K, bots = s.p, s.K, s.bots
+    others = [j for j in sorted(s.nesting) if bots[j].start < t]
+    if p.message_loss > 0.0:
+        others = [j for j in others if s.rnd.uniform() >= p.message_loss]
+    if not others:
+        return
+    w_share = p.share_weight
+    if p.share_rule == "confidence":
+        any_change = False
+        for k in range(K):
+            bl = r.belief[k]
+            bl.a, bl.b, ch = confidence_share(
+                bl.a, bl.b, [(bots[j].belief[k].a, bots[j].belief[k].b) for j in others],
+                p.prior_a, w_share)
+            any_change |= ch
+        if any_change:
+            recompute_opinion(s, r)
+        return
+    m = len(others)
+    for k in range(K):
+        abar = sum(bots[j].belief[k].a for j in others) / m
+        bbar = sum(bots[j].belief[k].b for j in others) / m
+        bl = r.belief[k]
+        bl.a = (1.0 - w_share) * bl.a + w_share * abar
+        bl.b = (1.0 - w_share) * bl.b + w_share * bbar
+    recompute_opinion(s, r)
+
+
+# --- step 5: hazard events; perceived events are booked when they happen -------------
+
+def book(s: RefState, r: Robot, k: int, t: int, c: int) -> None:
+    """Robot r, measuring area k, perceives c events at tick t: c samples, the first
+    x = t - (its previous perceived event, or its arrival), the others x = 0."""
+    if not c:
+        return
+    prev = r.visit_events[-1][0] if r.visit_events else r.start
+    first = not r.visit_events
+    r.visit_events.append((t, c))
+    r.events[k] += c
+    s.tot_events += c
+    if s.samples:
+        for j in range(c):
+            s.s_robot.append(r.idx)
+            s.s_area.append(k)
+            s.s_tick.append(t)
+            s.s_x.append(float(t - prev if j == 0 else 0))
+            s.s_fa.append(first and j == 0)
+
+
+def hazards(s: RefState, t: int) -> None:
+    """Tick t's real events, each in turn to every robot measuring its area (perceived
+    or not; damage on its own draw), then the survivors' false alarms."""
+    ev = s.world.events(t)
+    for k in range(s.K):
+        if ev[k] == 0 and s.senses.fa_rate == 0.0:
+            continue
+        watchers = [r for r in s.bots if r.state == MEASURING and r.target == k]
+        for _ in range(ev[k]):          # each real event in turn
+            if s.events:
+                s.e_tick.append(t)
+                s.e_area.append(k)
+                s.e_watch.append(len(watchers))
+            hit = []
+            for r in watchers:
+                s.tot_exposed += 1
+                book(s, r, k, t, s.senses.detected(1))
+                # damage: each event exposed to destroys with damage_prob, on its own draw
+                if s.damage_rng is not None and s.damage_rng.random() < s.p.damage_prob:
+                    hit.append(r)
+            for r in hit:
+                destroy(s, r, t)
+                watchers.remove(r)
+        if s.senses.fa_rate > 0.0:        # then this tick's false alarms of the survivors
+            for r in watchers:
+                book(s, r, k, t, s.senses.false_alarms())
+
+
+# --- the tick ------------------------------------------------------------------------
+
+def transitions(s: RefState, t: int) -> None:
+    """Steps 0-4 of tick t: breakdowns, then the robots whose state ends at t, by index,
+    step by step; then every nesting robot hears every other one (a well-mixed nest)."""
+    for r in s.breakdowns.pop(t, ()):                     # 0. breakdowns (by index)
+        if r.lost < 0:
+            destroy(s, r, t)
+    due = s.schedule.pop(t, None)
+    if due:
+        due.sort(key=lambda r: r.idx)
+        for state, step in ((NESTING, leave_nest), (MEASURING, end_visit),
+                            (LEAVING, enter_area), (RETURNING, enter_nest)):
+            for r in due:                                 # 1.-4., each over the due robots
+                if r.state == state and r.end == t:
+                    step(s, r, t)
+    if not s.baseline and len(s.nesting) > 1:
+        for i in s.nesting:
+            h = s.bots[i].heard
+            for j in s.nesting:
+                if j != i:
+                    h[j] = s.bots[j].bcast
+
+
+def terminated(s: RefState, t: int) -> bool:
+    """Step 6, after a tick that changed an opinion or lost a robot: extinction, the
+    first tick with every survivor decided, and the termination rule."""
+    c = counts_now(s)
+    K = s.K
+    alive = s.N - s.n_lost
+    if alive == 0:
+        s.end_tick, s.reason = t, REASON_CODE["extinct"]
+        return True
+    if c[K] == 0 and s.all_decided_tick < 0:
+        s.all_decided_tick = t
+    term = s.p.termination
+    if term == "consensus" and c[K] == 0 and max(c[:K]) == alive:
+        s.end_tick, s.reason = t, REASON_CODE["consensus"]
+        return True
+    if term == "opinion" and c[K] == 0:
+        s.end_tick, s.reason = t, REASON_CODE["opinion"]
+        return True
+    return False
+
+
+def record_row(s: RefState, t: int) -> None:
+    s.ts_tick.append(t)
+    s.ts_counts.append(counts_now(s))
+    s.ts_events.append(s.tot_events)
+    s.ts_lost.append(s.n_lost)
 
 
 def run_rep(p: Params, rng: np.random.Generator, *, world: World | None = None,
@@ -417,405 +856,63 @@ def run_rep(p: Params, rng: np.random.Generator, *, world: World | None = None,
     n_events)`` for every completed visit; ``nest_log`` (a dict) gets lists ``"stays"``
     of ``(robot, start, end, broadcast opinion)`` for every nest stay begun (DMMD family)
     and ``"votes"`` of ``(robot, start, end, {robot: opinion heard})`` at every stay's end."""
-    alg = get_algorithm(p.algorithm)
-    if alg.controller not in CONTROLLERS:
-        raise NotImplementedError(f"the reference twin implements the controllers "
-                                  f"{', '.join(CONTROLLERS)}; not {alg.controller!r}")
-    K = p.n_areas
-    N = p.n_robots
-    baseline = alg.controller == "baseline"
-    sharing = alg.sharing
-    interarrival = p.estimator == "interarrival"
-    level = p.ci_level                  # t_obs and t_diss
-    sep_level = p.separation_level      # the opinion (separation) test
-    sticky = p.adopt_rule == "sticky"
-    timer_per_area = p.base_timer == "per_area"
-    rule_per_area = p.base_rule == "per_area"
-    travel = p.travel_ticks
-    loss = p.message_loss
-    w_share = p.share_weight
-    R = p.record_every
-    term = p.termination
-
-    rnd = _Randoms(rng)
-    world = world if world is not None else World(p, [rng] * K)
-    senses = senses if senses is not None else Senses(p, rng)
-    first = rng.integers(1, p.init_wait_max + 1, size=N).tolist()
-    bots = [Robot(i, K, p, int(first[i]), baseline) for i in range(N)]
-    if (p.failure_rate > 0 or p.damage_prob > 0) and risk is None:
-        raise ValueError("failure_rate and damage_prob need the risk stream (risk=...)")
-    breakdowns: dict = {}           # tick -> robots that break down then (step 0)
-    for i, tb in enumerate(breakdown_ticks(risk[0], N, p.failure_rate) if p.failure_rate > 0 else []):
-        if tb < p.max_ticks:
-            breakdowns.setdefault(tb, []).append(bots[i])
-    damage_rng = risk[1] if p.damage_prob > 0 else None
-
-    schedule: dict = {}             # tick -> robots whose current state ends then
-    for r in bots:
-        schedule.setdefault(r.end, []).append(r)
-    if nest_log is not None:
-        nest_log["stays"] = [(r.idx, 0, r.end, UNDECIDED) for r in bots] if not baseline else []
-        nest_log["votes"] = []
-    nesting: set = set(range(N))    # ids of robots Nesting now
-
-    # run totals
-    tot_events = 0
-    tot_exposed = 0
-    e_tick, e_area, e_watch = [], [], []
-    sum_t_obs = 0.0
-    n_t_obs = 0
-    sum_t_diss = 0.0
-    n_t_diss = 0
-    all_decided_tick = -1
-    n_lost = 0
-    first_loss = -1
-    skipped = 0
-    s_robot, s_area, s_tick, s_x, s_fa = [], [], [], [], []
-    ts_tick, ts_counts, ts_events, ts_lost = [], [], [], []
-
-    def counts_now() -> list:
-        """Robots per opinion (last: undecided), survivors only."""
-        c = [0] * (K + 1)
-        for r in bots:
-            if r.lost < 0:
-                c[r.opinion if r.opinion >= 0 else K] += 1
-        return c
-
-    changed = False
-
-    # --- a robot is destroyed: it leaves the nest and its area, its timer is dropped --
-    def destroy(r: Robot, t: int) -> None:
-        nonlocal n_lost, first_loss, changed
-        nesting.discard(r.idx)
-        r.state = LOST
-        r.lost = t
-        n_lost += 1
-        if first_loss < 0:
-            first_loss = t
-        changed = True
-
-    def set_opinion(r: Robot, op: int) -> None:
-        nonlocal changed
-        if op != r.opinion:
-            r.opinion = op
-            changed = True
-
-    def recompute_opinion(r: Robot) -> None:
-        """After a belief change: the separation test decides, except that under
-        adopt_rule = sticky an opinion adopted from a vote is kept while the intervals
-        do not separate."""
-        a, b = r.ab()
-        op, r.from_vote = opinion_after_belief_change(
-            r.opinion, r.from_vote, opinion_from_belief(a, b, sep_level), sticky)
-        set_opinion(r, op)
-
-    def put(r: Robot, state: int, t: int, duration: int) -> None:
-        r.state = state
-        r.start = t
-        r.end = t + duration
-        schedule.setdefault(r.end, []).append(r)
-
-    def intervals(r: Robot) -> tuple[list, list]:
-        los, his = [], []
-        for bl in r.belief:
-            lo, hi = credible_interval(bl.a, bl.b, level)
-            los.append(lo)
-            his.append(hi)
-        return los, his
-
-    def dissemination_time(r: Robot) -> int:
-        los, his = intervals(r)
-        widths = [hi - lo for lo, hi in zip(los, his)]
-        if p.diss_width == "opinion" and r.opinion >= 0:
-            width = widths[r.opinion]
-        else:
-            width = max(widths)
-        w = width / p.time_scale
-        return max(1, math.ceil(min(p.c_diss / (w + p.diss_offset), p.t_diss_max)))
-
-    # --- step 1: Nesting ends -> Leaving (choose the target; vote) -----------------
-    def leave_nest(r: Robot, t: int) -> None:
-        nonlocal skipped
-        if not baseline and p.skip_margin > 0 and min(r.events) >= p.warmup_samples:
-            los, his = intervals(r)
-            if skips_visit(r.opinion, los, his, p.skip_margin):
-                # the same stay goes on (heard, start and broadcast kept)
-                skipped += 1
-                r.end = t + dissemination_time(r)
-                schedule.setdefault(r.end, []).append(r)
-                return
-        nesting.discard(r.idx)
-        if nest_log is not None and not baseline:
-            nest_log["votes"].append((r.idx, r.start, t, dict(r.heard)))
-        if baseline:
-            lo_v, hi_v = min(r.visits), max(r.visits)
-            if hi_v - lo_v > p.base_balance:
-                r.target = rnd.choice([k for k in range(K) if r.visits[k] == lo_v])
-            else:
-                r.target = rnd.index(K)
-        else:
-            fewest = min(r.events)
-            if fewest < p.warmup_samples:
-                r.target = rnd.choice([k for k in range(K) if r.events[k] == fewest])
-            else:
-                ballots = [r.heard[j] for j in sorted(r.heard) if r.heard[j] >= 0]
-                if loss > 0.0:
-                    ballots = [o for o in ballots if rnd.uniform() >= loss]
-                tally = [ballots.count(k) + (r.opinion == k) for k in range(K)]
-                gain = None   # target_rule = info_gain: an undecided robot or a tied vote
-                if p.target_rule == "info_gain" and (r.opinion < 0 or tally.count(max(tally)) > 1):
-                    a, b = r.ab()
-                    gain = info_gain_target(a, b, intervals(r)[1], p.obs_factor, rnd.choice)
-                r.target = majority_vote(r.opinion, ballots, K, rnd.choice)
-                if p.vote_adopt and ballots:
-                    set_opinion(r, r.target)     # the vote's winner, whatever the target
-                    r.from_vote = True
-                if gain is not None:
-                    r.target = gain
-        r.heard = {}
-        put(r, LEAVING, t, travel)
-
-    # --- step 2: Measuring ends -> Returning (belief update, opinion) -------------
-    def end_visit(r: Robot, t: int) -> None:
-        k = r.target
-        smp = visit_samples(r.start, r.visit_events)
-        n = len(smp)
-        r.visits[k] += 1
-        if visit_log is not None:
-            visit_log.append((r.idx, k, r.start, r.t_obs, n))
-        if baseline:
-            j = k if timer_per_area else 0
-            if n > 1:
-                r.T[j] = max(1.0, r.T[j] * (1.0 - 0.01 * n))
-            elif n == 1:
-                r.T[j] = 1.01 * r.T[j]
-            else:
-                r.T[j] = 1.05 * r.T[j]
-            r.last_visits.append(n)
-            r.area_visits[k].append((n, r.t_obs))
-            if rule_per_area:   # each area's own last visits hold lo..hi events
-                in_range = all(p.base_events_lo <= sum(v[0] for v in r.area_visits[jj])
-                               <= p.base_events_hi for jj in range(K))
-            else:               # the last visits to any area do
-                in_range = p.base_events_lo <= sum(r.last_visits) <= p.base_events_hi
-            if min(r.visits) >= p.base_min_visits and in_range:
-                best, best_rate = -1, math.inf
-                for j in range(K):
-                    ev = sum(v[0] for v in r.area_visits[j])
-                    ticks = sum(v[1] for v in r.area_visits[j])
-                    rate = ev / ticks
-                    if rate < best_rate:
-                        best, best_rate = j, rate
-                set_opinion(r, best)
-        else:
-            bl = r.belief[k]
-            if interarrival:
-                for x, _, _ in smp:
-                    bl.add_interarrival(float(x))
-                if n > 0:
-                    recompute_opinion(r)
-            else:
-                bl.add_exposure(n, r.t_obs)
-                recompute_opinion(r)
-        r.visit_events = []
-        put(r, RETURNING, t, travel)
-
-    # --- step 3: Leaving ends -> Measuring (t_obs fixed) ---------------------------
-    def enter_area(r: Robot, t: int) -> None:
-        nonlocal sum_t_obs, n_t_obs
-        if baseline:
-            t_obs = max(1, math.ceil(r.T[r.target if timer_per_area else 0]))
-        else:
-            bl = r.belief[r.target]
-            _, hi = credible_interval(bl.a, bl.b, level)
-            t_obs = max(1, math.ceil(p.obs_factor * hi))
-        r.t_obs = t_obs
-        r.visit_events = []
-        sum_t_obs += t_obs
-        n_t_obs += 1
-        put(r, MEASURING, t, t_obs)
-
-    # --- step 4: Returning ends -> Nesting (sharing, opinion, t_diss) -------------
-    def enter_nest(r: Robot, t: int) -> None:
-        nonlocal sum_t_diss, n_t_diss
-        if baseline:
-            stay = 1 + rnd.index(p.init_wait_max)
-        else:
-            if sharing:
-                # robots already nesting before tick t and still nesting now
-                others = [j for j in sorted(nesting) if bots[j].start < t]
-                if loss > 0.0:
-                    others = [j for j in others if rnd.uniform() >= loss]
-                if others and p.share_rule == "confidence":
-                    any_change = False
-                    for k in range(K):
-                        bl = r.belief[k]
-                        bl.a, bl.b, ch = confidence_share(
-                            bl.a, bl.b, [(bots[j].belief[k].a, bots[j].belief[k].b) for j in others],
-                            p.prior_a, w_share)
-                        any_change |= ch
-                    if any_change:
-                        recompute_opinion(r)
-                elif others:
-                    m = len(others)
-                    for k in range(K):
-                        abar = sum(bots[j].belief[k].a for j in others) / m
-                        bbar = sum(bots[j].belief[k].b for j in others) / m
-                        bl = r.belief[k]
-                        bl.a = (1.0 - w_share) * bl.a + w_share * abar
-                        bl.b = (1.0 - w_share) * bl.b + w_share * bbar
-                    recompute_opinion(r)
-            stay = dissemination_time(r)
-            sum_t_diss += stay
-            n_t_diss += 1
-        r.bcast = r.opinion
-        r.heard = {}
-        put(r, NESTING, t, stay)
-        if nest_log is not None and not baseline:
-            nest_log["stays"].append((r.idx, t, r.end, r.bcast))
-        nesting.add(r.idx)
-
-    # --- step 5 helper: perceived events are booked when they happen -------------
-    def book(r: Robot, k: int, t: int, c: int) -> None:
-        """Robot r, measuring area k, perceives c events at tick t: c samples, the first
-        x = t - (its previous perceived event, or its arrival), the others x = 0."""
-        nonlocal tot_events
-        if not c:
-            return
-        prev = r.visit_events[-1][0] if r.visit_events else r.start
-        first = not r.visit_events
-        r.visit_events.append((t, c))
-        r.events[k] += c
-        tot_events += c
-        if samples:
-            for j in range(c):
-                s_robot.append(r.idx)
-                s_area.append(k)
-                s_tick.append(t)
-                s_x.append(float(t - prev if j == 0 else 0))
-                s_fa.append(first and j == 0)
-
-    end_tick = p.max_ticks
-    reason = REASON_CODE["timeout"]
-
+    s = new_state(p, rng, world, senses, risk, samples=samples, events=events,
+                  visit_log=visit_log, nest_log=nest_log)
     for t in range(p.max_ticks):
-        if t % R == 0:
-            ts_tick.append(t)
-            ts_counts.append(counts_now())
-            ts_events.append(tot_events)
-            ts_lost.append(n_lost)
-        changed = False
+        if t % p.record_every == 0:
+            record_row(s, t)
+        s.changed = False
+        transitions(s, t)
+        hazards(s, t)                                     # 5. hazard events
+        if s.changed and terminated(s, t):                # 6. termination check
+            break
+    return record(s, robots)
 
-        for r in breakdowns.pop(t, ()):                     # 0. breakdowns (by index)
-            if r.lost < 0:
-                destroy(r, t)
 
-        due = schedule.pop(t, None)
-        if due:
-            due.sort(key=lambda r: r.idx)
-            for r in due:                                   # 1. Nesting ends
-                if r.state == NESTING and r.end == t:
-                    leave_nest(r, t)
-            for r in due:                                   # 2. Measuring ends
-                if r.state == MEASURING and r.end == t:
-                    end_visit(r, t)
-            for r in due:                                   # 3. Leaving ends
-                if r.state == LEAVING and r.end == t:
-                    enter_area(r, t)
-            for r in due:                                   # 4. Returning ends
-                if r.state == RETURNING and r.end == t:
-                    enter_nest(r, t)
-
-        # the nest is well mixed: every nesting robot hears every other one this tick
-        if not baseline and len(nesting) > 1:
-            for i in nesting:
-                h = bots[i].heard
-                for j in nesting:
-                    if j != i:
-                        h[j] = bots[j].bcast
-
-        ev = world.events(t)                                # 5. hazard events
-        for k in range(K):
-            if ev[k] == 0 and senses.fa_rate == 0.0:
-                continue
-            watchers = [r for r in bots if r.state == MEASURING and r.target == k]
-            for _ in range(ev[k]):          # each real event in turn
-                if events:
-                    e_tick.append(t)
-                    e_area.append(k)
-                    e_watch.append(len(watchers))
-                hit = []
-                for r in watchers:
-                    tot_exposed += 1
-                    book(r, k, t, senses.detected(1))
-                    # damage: each event exposed to destroys with damage_prob, on its own draw
-                    if damage_rng is not None and damage_rng.random() < p.damage_prob:
-                        hit.append(r)
-                for r in hit:
-                    destroy(r, t)
-                    watchers.remove(r)
-            if senses.fa_rate > 0.0:        # then this tick's false alarms of the survivors
-                for r in watchers:
-                    book(r, k, t, senses.false_alarms())
-
-        if changed:                                         # 6. termination check
-            c = counts_now()
-            alive = N - n_lost
-            if alive == 0:
-                end_tick, reason = t, REASON_CODE["extinct"]
-                break
-            if c[K] == 0 and all_decided_tick < 0:
-                all_decided_tick = t
-            if term == "consensus" and c[K] == 0 and max(c[:K]) == alive:
-                end_tick, reason = t, REASON_CODE["consensus"]
-                break
-            if term == "opinion" and c[K] == 0:
-                end_tick, reason = t, REASON_CODE["opinion"]
-                break
-
-    final = counts_now()
-    if ts_tick and ts_tick[-1] == end_tick:
-        ts_counts[-1] = final
-        ts_events[-1] = tot_events
-        ts_lost[-1] = n_lost
+def record(s: RefState, robots: bool) -> RepRecord:
+    """The repetition's record: totals, the time series' last row at the end tick, and
+    the samples, events and robots tables asked for."""
+    K, N, bots = s.K, s.N, s.bots
+    final = counts_now(s)
+    if s.ts_tick and s.ts_tick[-1] == s.end_tick:
+        s.ts_counts[-1] = final
+        s.ts_events[-1] = s.tot_events
+        s.ts_lost[-1] = s.n_lost
     else:
-        ts_tick.append(end_tick)
-        ts_counts.append(final)
-        ts_events.append(tot_events)
-        ts_lost.append(n_lost)
-
+        record_row(s, s.end_tick)
     rec = RepRecord(
-        end_tick=int(end_tick),
-        reason=int(reason),
+        end_tick=int(s.end_tick),
+        reason=int(s.reason),
         counts=np.asarray(final, dtype=np.int64),
-        events_observed=int(tot_events),
-        events_exposed=int(tot_exposed),
+        events_observed=int(s.tot_events),
+        events_exposed=int(s.tot_exposed),
         visits=np.asarray([sum(r.visits[k] for r in bots) for k in range(K)], dtype=np.int64),
         samples_per_area=np.asarray([sum(r.events[k] for r in bots) for k in range(K)], dtype=np.int64),
-        all_decided_tick=int(all_decided_tick),
-        sum_t_obs=float(sum_t_obs),
-        n_t_obs=int(n_t_obs),
-        sum_t_diss=float(sum_t_diss),
-        n_t_diss=int(n_t_diss),
-        ts_tick=np.asarray(ts_tick, dtype=np.int64),
-        ts_counts=np.asarray(ts_counts, dtype=np.int64).reshape(len(ts_tick), K + 1),
-        ts_events=np.asarray(ts_events, dtype=np.int64),
-        n_lost=int(n_lost), first_loss_tick=int(first_loss), skipped_visits=int(skipped),
-        ts_lost=np.asarray(ts_lost, dtype=np.int64),
+        all_decided_tick=int(s.all_decided_tick),
+        sum_t_obs=float(s.sum_t_obs),
+        n_t_obs=int(s.n_t_obs),
+        sum_t_diss=float(s.sum_t_diss),
+        n_t_diss=int(s.n_t_diss),
+        ts_tick=np.asarray(s.ts_tick, dtype=np.int64),
+        ts_counts=np.asarray(s.ts_counts, dtype=np.int64).reshape(len(s.ts_tick), K + 1),
+        ts_events=np.asarray(s.ts_events, dtype=np.int64),
+        n_lost=int(s.n_lost), first_loss_tick=int(s.first_loss), skipped_visits=int(s.skipped),
+        ts_lost=np.asarray(s.ts_lost, dtype=np.int64),
     )
-    if samples:
+    if s.samples:
         rec.samples = {
-            "robot": np.asarray(s_robot, dtype=np.int64),
-            "area": np.asarray(s_area, dtype=np.int64),
-            "tick": np.asarray(s_tick, dtype=np.int64),
-            "x": np.asarray(s_x, dtype=np.float64),
-            "from_arrival": np.asarray(s_fa, dtype=bool),
+            "robot": np.asarray(s.s_robot, dtype=np.int64),
+            "area": np.asarray(s.s_area, dtype=np.int64),
+            "tick": np.asarray(s.s_tick, dtype=np.int64),
+            "x": np.asarray(s.s_x, dtype=np.float64),
+            "from_arrival": np.asarray(s.s_fa, dtype=bool),
         }
-    if events:
-        rec.events = {"tick": np.asarray(e_tick, dtype=np.int64), "area": np.asarray(e_area, dtype=np.int64),
-                      "watchers": np.asarray(e_watch, dtype=np.int64)}
+    if s.events:
+        rec.events = {"tick": np.asarray(s.e_tick, dtype=np.int64),
+                      "area": np.asarray(s.e_area, dtype=np.int64),
+                      "watchers": np.asarray(s.e_watch, dtype=np.int64)}
     if robots:
-        if baseline:
+        if s.baseline:
             a = np.full((N, K), np.nan)
             b = np.full((N, K), np.nan)
         else:

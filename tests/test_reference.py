@@ -402,3 +402,19 @@ def test_scenarios_run(name):
     res = gs.simulate(SCENARIOS[name], reps=1, seed=0, engine="reference")
     d = res.runs.iloc[0]
     assert d.end_tick <= SCENARIOS[name]["max_ticks"]
+
+
+def test_twin_functions_are_short():
+    """Issue 20: the twin is small functions over one RefState, one per transition; none
+    is longer than 120 lines (checked on the source, so a new monolith fails here)."""
+    import ast
+
+    tree = ast.parse(Path(ref.__file__).read_text())
+    long = [(node.name, node.end_lineno - node.lineno + 1) for node in ast.walk(tree)
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > 120]
+    assert not long, f"functions of reference.py longer than 120 lines: {long}"
+    # no closures over shared state: run_rep defines no function of its own
+    run_rep = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run_rep")
+    assert not [n for n in ast.walk(run_rep) if isinstance(n, ast.FunctionDef) and n is not run_rep]
+    assert not [n for n in ast.walk(tree) if isinstance(n, ast.Nonlocal)]
