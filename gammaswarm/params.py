@@ -70,16 +70,21 @@ SHAPES = ("scalar", "per_area", "schedule")
 
 def _p(default: Any, help: str, shape: str = "scalar", choices: tuple[str, ...] = (), lo=None,
        lo_open: bool = False, hi=None, hi_open: bool = False, column: str | None = None,
-       follows: str | None = None) -> Any:
+       follows: str | None = None, codes: dict[str, int] | None = None) -> Any:
     """A parameter field. ``follows``: the name of another parameter whose value this one
-    takes when it is not set explicitly (by a preset, an algorithm or the user)."""
+    takes when it is not set explicitly (by a preset, an algorithm or the user).
+    ``codes``: a name -> code map of gammaswarm/codes.py; the names are the choices, and
+    the kernel gets the code (engine/layout.py)."""
+    if codes is not None:
+        choices = tuple(codes)
     meta = {"help": help, "shape": shape, "choices": choices, "lo": lo, "lo_open": lo_open,
-            "hi": hi, "hi_open": hi_open, "column": column, "follows": follows}
+            "hi": hi, "hi_open": hi_open, "column": column, "follows": follows, "codes": codes}
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=meta)
     return field(default=default, metadata=meta)
 
 
+from . import codes
 from .algorithms import ALGORITHMS
 
 ALGORITHM_NAMES = tuple(ALGORITHMS)
@@ -100,7 +105,7 @@ class Params:
     n_robots: int = _p(50, "swarm size N", lo=1)
     # --- the hazard world (gammaswarm/engine/world.py) ---------------------------
     hazard: str = _p("poisson", "hazard process of each area: poisson, or weibull renewal gaps",
-                     choices=("poisson", "weibull"))
+                     codes=codes.HAZARDS)
     weibull_shape: float = _p(1.0, "Weibull shape beta of the gaps (hazard = weibull); mean gap 1/rate",
                               lo=0.01, hi=1000)
     rate_changes: tuple = _p((), "rows [tick, rate_0, ..]: from that tick the rates are the row's",
@@ -118,7 +123,7 @@ class Params:
                         lo=0, lo_open=True)
     prior_b: float = _p(4000.0, "prior scale b (ticks)", lo=0, lo_open=True)
     estimator: str = _p("interarrival", "belief update: interarrival (paper) or exposure (a+=n, b+=t_obs)",
-                        choices=("interarrival", "exposure"))
+                        codes=codes.ESTIMATORS)
     ci_window: int = _p(10, "ring buffer of own samples (visits for exposure); 0 keeps all", lo=0)
     ci_level: float = _p(0.95, "level of the equal-tailed credible interval", lo=0, lo_open=True,
                          hi=1, hi_open=True)
@@ -132,7 +137,7 @@ class Params:
     time_scale: float = _p(1000.0, "CI width is divided by this before t_diss (paper: 1000)",
                            lo=0, lo_open=True)
     diss_width: str = _p("max", "CI width used for t_diss: max over areas, or the opinion's area",
-                         choices=("max", "opinion"))
+                         codes=codes.DISS_WIDTHS)
     message_loss: float = _p(0.0, "probability that a ballot or a shared belief is lost", lo=0, hi=1,
                              hi_open=True)
     # --- choosing where to go ----------------------------------------------------
@@ -140,7 +145,7 @@ class Params:
     vote_adopt: bool = _p(False, "adopt the vote's winner as opinion (kept as adopt_rule says)")
     adopt_rule: str = _p("belief_change", "with vote_adopt: drop the adopted opinion at the next belief "
                          "change, or keep it (sticky) until own intervals separate or a vote replaces it",
-                         choices=("belief_change", "sticky"))
+                         codes=codes.ADOPT_RULES)
     obs_factor: float = _p(2.0, "t_obs = obs_factor * hi(target)", lo=0, lo_open=True)
     share_weight: float = _p(0.5, "dmmd_sharing: weight of the nest mean in the shared update",
                              lo=0, hi=1)
@@ -149,15 +154,15 @@ class Params:
                             "there", lo=0, hi=1)
     failure_rate: float = _p(0.0, "spontaneous breakdowns per robot and tick (a Poisson process)", lo=0)
     share_rule: str = _p("mean", "sharing: mean of the nest's beliefs, or confidence-weighted",
-                         choices=("mean", "confidence"))
+                         codes=codes.SHARE_RULES)
     target_rule: str = _p("vote", "where an undecided or tied robot goes: vote (random), or info_gain",
-                          choices=("vote", "info_gain"))
+                          codes=codes.TARGET_RULES)
     skip_margin: float = _p(0.0, "skip the visit when the intervals are separated by more than this "
                             "fraction of the wider one (0: never)", lo=0)
     # --- baseline ----------------------------------------------------------------
     base_t_obs: float = _p(1000.0, "baseline: initial observation timer", lo=1)
     base_timer: str = _p("shared", "baseline: one observation timer for all areas, or one per area",
-                         choices=("shared", "per_area"))
+                         codes=codes.BASE_TIMERS)
     base_balance: int = _p(5, "baseline: visit the least visited area when counts differ by more",
                            lo=0)
     base_min_visits: int = _p(10, "baseline: visits per area before an opinion is possible", lo=1)
@@ -166,10 +171,10 @@ class Params:
     base_events_hi: int = _p(16, "baseline: most events in the last base_window visits", lo=0)
     base_rule: str = _p("pooled", "baseline: the events rule over the last base_window visits to any "
                         "area (pooled), or over each area's last base_window visits (per_area)",
-                        choices=("pooled", "per_area"))
+                        codes=codes.BASE_RULES)
     # --- run control -------------------------------------------------------------
     termination: str = _p("consensus", "stop at consensus, opinion (no robot undecided), or none",
-                          choices=("consensus", "opinion", "none"))
+                          codes=codes.TERMINATIONS)
     max_ticks: int = _p(10_000_000, "cap on run length (ticks)", lo=1, hi=2**40)
     record_every: int = _p(10_000, "timeseries sampling period (ticks)", lo=1)
 

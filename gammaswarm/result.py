@@ -20,10 +20,12 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from . import codes
 from .params import PARAMETERS, Params, correct_area_of
 
-REASONS = ("consensus", "opinion", "timeout", "extinct")  # engine/recording.py codes
-REASON_CODE = {name: i for i, name in enumerate(REASONS)}
+REASON_CODE = codes.REASONS
+#: reason names by code (the runs table's ``reason`` column)
+REASONS = tuple(sorted(REASON_CODE, key=REASON_CODE.get))
 TABLES = ("runs", "timeseries", "samples", "robots", "events")
 
 

@@ -18,6 +18,7 @@ import hashlib
 import inspect
 from pathlib import Path
 
+from .. import codes
 from ..params import Params, make_params
 from ..result import RepRecord
 from ..seeding import rep_states, risk_states, sense_states, world_states
@@ -252,8 +253,8 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             sum_t_diss=float(out.sum_t_diss[r]), n_t_diss=int(out.n_t_diss[r]),
             ts_tick=out.ts_tick[r, :n].copy(), ts_counts=out.ts_counts[r, :n].copy(),
             ts_events=out.ts_events[r, :n].copy(),
-            n_lost=p.n_robots - int(rk.n[r, 0]), first_loss_tick=int(rk.out[r, 0]),
-            skipped_visits=int(rk.out[r, 1]), ts_lost=rk.ts_lost[r, :n].copy(),
+            n_lost=p.n_robots - int(rk.n[r, codes.ALIVE]), first_loss_tick=int(rk.out[r, codes.FIRST_LOSS]),
+            skipped_visits=int(rk.out[r, codes.SKIPS]), ts_lost=rk.ts_lost[r, :n].copy(),
         )
         rec.n_changes = int(out.n_changes[r])
         o, m = extra.get(r, (out, r))

@@ -14,18 +14,16 @@ an adopted one:
 reads it.
 """
 
+from .. import codes
 from .jit import step
 
 from .belief import opinion_of, set_opinion
-
-BELIEF_CHANGE, STICKY = 0, 1
-FROM_SEPARATION, FROM_VOTE = 0, 1
 
 
 @step
 def adopt_vote(st, r, i, winner, kp):
     """vote_adopt: the vote's winner becomes robot i's opinion. True if it changed."""
-    st.op_src[r, i] = FROM_VOTE
+    st.op_src[r, i] = codes.FROM_VOTE
     return set_opinion(st, r, i, winner, kp.n_areas)
 
 
@@ -35,8 +33,8 @@ def after_belief_change(st, r, i, kp):
     under ``sticky`` an opinion from a vote survives unseparated intervals. True if the
     opinion changed."""
     new = opinion_of(st, r, i, kp.n_areas)
-    if kp.adopt_rule == STICKY:
-        if new < 0 and st.op_src[r, i] == FROM_VOTE:
+    if kp.adopt_rule == codes.STICKY:
+        if new < 0 and st.op_src[r, i] == codes.FROM_VOTE:
             return False
-        st.op_src[r, i] = FROM_SEPARATION
+        st.op_src[r, i] = codes.FROM_SEPARATION
     return set_opinion(st, r, i, new, kp.n_areas)

@@ -5,6 +5,7 @@
 ``base_rule``: the 8-16 events test over the last ``base_window`` visits to any area
 (POOLED) or over each area's own last ``base_window`` visits (PER_AREA)."""
 
+from .. import codes
 from .jit import cold, step
 
 from .belief import ceil_ticks, set_opinion
@@ -12,8 +13,6 @@ from .choice import argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
 from .measuring import end_visit, start_visit
 from .rng import randint
-
-SHARED, POOLED, PER_AREA = 0, 0, 1
 
 
 @cold
@@ -50,7 +49,7 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
 @step
 def arrive(st, out, r, i, t, kp, tab):
     k = st.target[r, i]
-    t_obs = ceil_ticks(st.base_timer[r, i, k if kp.base_timer_rule == PER_AREA else 0], kp.tick_cap)
+    t_obs = ceil_ticks(st.base_timer[r, i, k if kp.base_timer_rule == codes.TIMER_PER_AREA else 0], kp.tick_cap)
     start_visit(st, out, r, i, k, t, t_obs, kp)
     return make_key(t + t_obs, MEASURING, i, kp.robot_bits), False
 
@@ -63,7 +62,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
     n = st.visit_n[r, i]
     end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
-    j = k if kp.base_timer_rule == PER_AREA else 0
+    j = k if kp.base_timer_rule == codes.TIMER_PER_AREA else 0
     timer = st.base_timer[r, i, j]
     if n > 1:
         timer = max(1.0, timer * (1.0 - 0.01 * n))
@@ -90,7 +89,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
         if st.visits[r, i, kk] < kp.base_min_visits:
             ready = False
     if ready:
-        if kp.base_rule == PER_AREA:
+        if kp.base_rule == codes.RULE_PER_AREA:
             ok = True
             for kk in range(K):
                 ev = 0
@@ -104,7 +103,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
                 ev += st.bring_n[r, i, m]
             ok = kp.base_events_lo <= ev <= kp.base_events_hi
         if ok:
-            best = -1
+            best = codes.UNDECIDED
             best_rate = 0.0
             for kk in range(K):
                 e = 0

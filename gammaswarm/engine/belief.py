@@ -4,6 +4,7 @@ credible interval, the sliding window, and the opinion rule (docs/model.md, "Bel
 
 import math
 
+from .. import codes
 from .jit import leaf, step
 
 from .quantile import credible_interval
@@ -60,7 +61,7 @@ def add_to_window(st, r, i, k, a, b, dn, dx, kp):
 @step
 def opinion_of(st, r, i, n_areas):
     """The area whose lo exceeds every other area's hi (intervals at separation_level);
-    -1 if none. At most one area can be so separated. (Once separated it is also the area
+    codes.UNDECIDED if none. At most one area can be so separated. (Once separated it is also the area
     with the highest mode b/(a+1) whenever each mode lies inside its interval, which at
     level 0.95 holds for every a > 0.13; below level 0.5 and a < 3.4 it need not.)"""
     for k in range(n_areas):
@@ -72,7 +73,7 @@ def opinion_of(st, r, i, n_areas):
                 break
         if sep:
             return k
-    return -1
+    return codes.UNDECIDED
 
 
 @step
@@ -88,7 +89,7 @@ def dissemination_time(st, r, i, kp):
     """t_diss = max(1, ceil(min(c_diss / (w / time_scale + diss_offset), t_diss_max))), w the
     widest interval (diss_width max) or the opinion's (opinion; the widest when undecided)."""
     op = st.opinion[r, i]
-    if kp.diss_width == 1 and op >= 0:
+    if kp.diss_width == codes.DISS_OPINION and op >= 0:
         width = st.hi[r, i, op] - st.lo[r, i, op]
     else:
         width = widest_interval(st, r, i, kp.n_areas)

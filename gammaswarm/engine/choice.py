@@ -1,5 +1,6 @@
 """Choosing among areas: extremes with uniformly random tie-breaks."""
 
+from .. import codes
 from .jit import leaf
 from .rng import randint
 
@@ -21,7 +22,7 @@ def _pick(values, n, rng, sign):
             if pick == 0:
                 return k
             pick -= 1
-    return -1
+    return codes.NO_AREA
 
 
 @leaf

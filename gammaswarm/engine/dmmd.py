@@ -5,6 +5,7 @@ Each returns the robot's next timer key and whether its opinion changed
 (docs/model.md: "Communication and the vote", "Observation time", "Belief sharing",
 "Dissemination time")."""
 
+from .. import codes
 from .jit import cold, step
 
 from . import info_gain, nest, sharing, skip
@@ -13,7 +14,6 @@ from .belief import add_to_window, ceil_ticks, dissemination_time, refresh_inter
 from .choice import argmax_random, argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
 from .measuring import end_visit, start_visit
-from .sensing import INTERARRIVAL
 from .rng import randint, uniform
 
 
@@ -25,9 +25,9 @@ def start(st, out, r, i, kp, tab):
         st.b[r, i, k] = kp.prior_b
         refresh_interval(st, r, i, k, tab, kp)
     st.phase[r, i] = NESTING
-    # nest.enter(st, r, i, 0, -1, kp) at tick 0 is nest.join: the run loop then compiles
+    # nest.enter(st, r, i, 0, UNDECIDED, kp) at tick 0 is nest.join: the run loop then compiles
     # nest.enter once, for enter_nest
-    nest.join(st, r, i, 0, -1)
+    nest.join(st, r, i, 0, codes.UNDECIDED)
     if kp.sharing:
         nest.defer_sum(st, r, i, 0)
     stay = 1 + randint(st.rng[r], kp.init_wait_max)
@@ -65,8 +65,8 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         own = st.opinion[r, i]
         if own >= 0:
             tally[own] += 1
-        gain = -1  # info_gain.py: an undecided robot's, or a tied vote's, target
-        if kp.target_rule == info_gain.INFO_GAIN:
+        gain = codes.NO_AREA  # info_gain.py: an undecided robot's, or a tied vote's, target
+        if kp.target_rule == codes.INFO_GAIN:
             gain = info_gain.choose(st.a, st.b, st.hi, st.opinion, tally, r, i, K, kp.obs_factor,
                                     kp.tick_cap, st.scratch_f, st.rng)
         if heard == 0 and own < 0:
@@ -102,7 +102,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
     k = st.target[r, i]
     end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
-    if kp.estimator == INTERARRIVAL:
+    if kp.estimator == codes.INTERARRIVAL:
         updated = st.visit_n[r, i] > 0
         st.a[r, i, k] = st.work_a[r, i]
         st.b[r, i, k] = st.work_b[r, i]
@@ -125,7 +125,7 @@ def enter_nest(st, out, r, i, t, kp, tab):
     K = kp.n_areas
     changed = False
     if kp.sharing:
-        if kp.share_rule == sharing.CONFIDENCE:
+        if kp.share_rule == codes.CONFIDENCE:
             shared = sharing.share_confidence(st.a, st.b, st.nest_list, st.n_nest, st.in_sums, r, i,
                                               K, kp.prior_a, kp.share_weight, kp.message_loss,
                                               st.rng, st.scratch_f)

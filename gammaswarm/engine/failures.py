@@ -14,6 +14,8 @@ state. With both parameters 0 nothing here runs and nothing is drawn.
 
 import numpy as np
 
+from .. import codes
+from ..codes import ALIVE, FIRST_LOSS, LOST, NEXT_FAIL, N_FAIL  # noqa: F401
 from ..seeding import BREAKDOWNS, risk_generator
 from . import nest
 from .world import NO_EVENT
@@ -22,9 +24,6 @@ from .jit import cold, step
 from .measuring import end_visit
 from .rng import uniform
 
-LOST = 4  # st.phase of a destroyed robot (no timer key carries it)
-ALIVE, N_FAIL, NEXT_FAIL = 0, 1, 2  # columns of rk.n (layout.Risk)
-FIRST_LOSS, SKIPS = 0, 1            # columns of rk.out
 
 
 def breakdown_schedule(p, seed: int, first_rep: int, reps: int):
@@ -62,7 +61,7 @@ def next_breakdown(rk, r):
 def destroy(st, rk, r, i, t, kp):
     """Robot i is destroyed at tick t."""
     ph = st.phase[r, i]
-    if ph == NESTING and kp.controller == 1:
+    if ph == NESTING and kp.controller == codes.DMMD:
         nest.leave(st, r, i, t, kp, st.scratch_i[r])
     elif ph == MEASURING:
         end_visit(st, r, i, st.target[r, i], t, kp)
@@ -78,7 +77,7 @@ def destroy(st, rk, r, i, t, kp):
 
 @step
 def lose(st, rk, r, t, k, kp):
-    """Losses at tick t. k = -1: the next scheduled breakdown (its robot is destroyed
+    """Losses at tick t. k = codes.BREAKDOWN: the next scheduled breakdown (its robot is destroyed
     unless damage already did). k >= 0: a real event in area k has just been booked by
     measuring.deliver_event, and each robot measuring there is destroyed with
     probability damage_prob, on its own draw. Returns True if a robot was lost.

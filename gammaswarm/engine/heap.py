@@ -20,10 +20,11 @@ state change is O(log N), which keeps swarms of 10^4 robots affordable.
 
 import numpy as np
 
+from ..codes import LEAVING, MEASURING, NESTING, RETURNING  # noqa: F401 -- the phases, here
 from .jit import leaf
 
-# phase = the state being left when the timer expires (docs/model.md, order within a tick)
-NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
+# the phases (codes.py) are the state being left when the timer expires (docs/model.md,
+# order within a tick): a key's 2 phase bits
 
 #: the key of a leaf no robot holds: after every key (keys use at most 62 bits, layout.py)
 EMPTY = np.iinfo(np.int64).max

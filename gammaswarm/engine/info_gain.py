@@ -18,11 +18,10 @@ probability of being wrong about which area is safest:
 
 import math
 
+from .. import codes
 from .belief import ceil_ticks
 from .choice import argmax_random
 from .jit import leaf
-
-VOTE, INFO_GAIN = 0, 1  # target_rule codes (layout.TARGET_RULES)
 
 _SQRT1_2 = 1.0 / math.sqrt(2.0)
 
@@ -30,8 +29,8 @@ _SQRT1_2 = 1.0 / math.sqrt(2.0)
 @leaf
 def choose(a, b, hi, opinion, tally, r, i, K, obs_factor, tick_cap, scratch, rng):
     """The info-gain target of robot i of repetition r (the state's whole arrays; one leaf
-    function, cheap to compile), or -1 when the vote decides: the robot is decided and
-    its tally (own ballot included) has a unique maximum."""
+    function, cheap to compile), or codes.NO_AREA when the vote decides: the robot is
+    decided and its tally (own ballot included) has a unique maximum."""
     if opinion[r, i] >= 0:
         top = tally[0]
         ties = 1
@@ -41,7 +40,7 @@ def choose(a, b, hi, opinion, tally, r, i, K, obs_factor, tick_cap, scratch, rng
             elif tally[k] == top:
                 ties += 1
         if ties == 1:
-            return -1
+            return codes.NO_AREA
     lead = 0
     for k in range(1, K):  # the largest mu = ln(b/a); ties: the lowest index
         if math.log(b[r, i, k] / a[r, i, k]) > math.log(b[r, i, lead] / a[r, i, lead]):

@@ -31,13 +31,12 @@ from .jit import spec_loop
 from .ref import TupleRef, local, ref
 from .specialise import folded, switches
 
+from .. import codes
 from . import baseline, dmmd, failures, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, earliest, key_phase, key_robot, key_tick
 from .heap import reset, set_key
 from .nest import flush_pending
-from .recording import TIMEOUT, log_event, terminated, write_row
-
-FALSE_ALARM = -2   # "area" of a false alarm in the run loop
+from .recording import log_event, terminated, write_row
 
 
 def _build(SWITCHES):
@@ -71,7 +70,7 @@ def _build(SWITCHES):
             st.cnt[r, K] = N
             reset(h)
             for i in range(N):
-                if kp.controller == 0:
+                if kp.controller == codes.BASELINE:
                     set_key(h, i, baseline.start(st_, out_, r, i, kp_, tab))
                 else:
                     set_key(h, i, dmmd.start(st_, out_, r, i, kp_, tab))
@@ -81,12 +80,12 @@ def _build(SWITCHES):
             next_row = 0
             t_cur = 0
             changed = False
-            reason = TIMEOUT
+            reason = codes.TIMEOUT
             end = kp.max_ticks
             tb = failures.next_breakdown(rk_, r)
             # the world's next event changes only when one is delivered: asked for then, not at
             # every change of state (next_event applies due rate changes, so it is exact)
-            tw, kw = world.NO_EVENT, -1
+            tw, kw = world.NO_EVENT, codes.NO_AREA
             ask = True
             while True:
                 if ask:  # one call site: the loop compiles next_event once
@@ -96,7 +95,7 @@ def _build(SWITCHES):
                 t = key_tick(key, B)
                 te, ke = tw, kw
                 if kp.false_alarm_rate > 0.0 and st.fa_tick[r] < te:
-                    te, ke = st.fa_tick[r], FALSE_ALARM
+                    te, ke = st.fa_tick[r], codes.FALSE_ALARM
                 is_event = te < t
                 if is_event:
                     t = te
@@ -106,10 +105,10 @@ def _build(SWITCHES):
                     is_event = False
                 if t > t_cur:
                     if changed:
-                        if st.cnt[r, K] == 0 and rk.n[r, 0] > 0 and out.all_decided_tick[r] < 0:
+                        if st.cnt[r, K] == 0 and rk.n[r, codes.ALIVE] > 0 and out.all_decided_tick[r] < 0:
                             out.all_decided_tick[r] = t_cur
                         code = terminated(st_, rk_, r, kp_)
-                        if code >= 0:
+                        if code >= 0:  # codes.RUNNING is negative
                             reason = code
                             end = t_cur
                             break
@@ -124,7 +123,7 @@ def _build(SWITCHES):
                                             or key_phase(key, B) != RETURNING):
                     flush_pending(st, r, K)
                 if is_event:
-                    if kp.false_alarm_rate > 0.0 and ke == FALSE_ALARM:
+                    if kp.false_alarm_rate > 0.0 and ke == codes.FALSE_ALARM:
                         sensing.false_alarm(st, out, r, t, kp)
                         continue
                     if kp.rec_events:
@@ -133,7 +132,7 @@ def _build(SWITCHES):
                     world.advance(st, r, ke, kp)
                     ask = True
                 if (kp.failure_rate > 0.0 and is_loss) or (is_event and kp.damage_prob > 0.0):
-                    changed |= failures.lose(st, rk, r, t, -1 if is_loss else ke, kp)
+                    changed |= failures.lose(st, rk, r, t, codes.BREAKDOWN if is_loss else ke, kp)
                     tb = failures.next_breakdown(rk_, r)
                 if is_event or is_loss:
                     continue
@@ -141,7 +140,7 @@ def _build(SWITCHES):
                 phase = key_phase(key, B)
                 # the controller's transition, written out here rather than in a sub-step: every
                 # level of inlined calls re-processes all the code below it when compiling
-                if kp.controller == 0:
+                if kp.controller == codes.BASELINE:
                     if phase == NESTING:
                         new_key, ch = baseline.leave_nest(st, out, r, i, t, kp, tab, tally)
                     elif phase == MEASURING:
@@ -159,7 +158,7 @@ def _build(SWITCHES):
                 else:
                     new_key, ch = dmmd.enter_nest(st, out, r, i, t, kp, tab)
                 if kp.skip_margin > 0.0 and phase == NESTING and key_phase(new_key, B) == NESTING:
-                    rk.out[r, 1] += 1  # a visit skipped (skip.py; failures.SKIPS)
+                    rk.out[r, codes.SKIPS] += 1  # a visit skipped (skip.py)
                 out.n_changes[r] += 1
                 changed |= ch
                 set_key(h, i, new_key)

@@ -13,20 +13,10 @@ from collections import namedtuple
 
 import numpy as np
 
+from ..codes import (ADOPT_RULES, BASE_RULES, BASE_TIMERS, CONTROLLERS, DISS_WIDTHS, ESTIMATORS,
+                     HAZARDS, NO_TICK, SHARE_RULES, TARGET_RULES, TERMINATIONS, UNDECIDED)
 from ..params import ConfigError, Params
-from . import adoption, baseline, info_gain, sensing, sharing
 from .heap import slots
-
-CONTROLLERS = {"baseline": 0, "dmmd": 1}
-ESTIMATORS = {"interarrival": sensing.INTERARRIVAL, "exposure": sensing.EXPOSURE}
-TERMINATIONS = {"consensus": 0, "opinion": 1, "none": 2}
-DISS_WIDTHS = {"max": 0, "opinion": 1}
-HAZARDS = {"poisson": 0, "weibull": 1}   # engine/world.py POISSON, WEIBULL
-ADOPT_RULES = {"belief_change": adoption.BELIEF_CHANGE, "sticky": adoption.STICKY}
-BASE_TIMERS = {"shared": baseline.SHARED, "per_area": baseline.PER_AREA}
-BASE_RULES = {"pooled": baseline.POOLED, "per_area": baseline.PER_AREA}
-SHARE_RULES = {"mean": sharing.MEAN, "confidence": sharing.CONFIDENCE}
-TARGET_RULES = {"vote": info_gain.VOTE, "info_gain": info_gain.INFO_GAIN}
 
 KernelParams = namedtuple("KernelParams", [
     "controller",      # CONTROLLERS
@@ -210,11 +200,11 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
     else:  # one interval serves both: the opinion test reads lo, hi themselves
         sep_lo, sep_hi = lo, hi
     return State(
-        phase=z(R, N, dtype=np.int8), target=z(R, N), opinion=np.full((R, N), -1, i64),
+        phase=z(R, N, dtype=np.int8), target=z(R, N), opinion=np.full((R, N), UNDECIDED, i64),
         op_src=z(R, N, dtype=np.int8),
-        bcast=np.full((R, N), -1, i64), heap=z(R, slots(N)), t_obs=z(R, N), last_ev=z(R, N),
+        bcast=np.full((R, N), UNDECIDED, i64), heap=z(R, slots(N)), t_obs=z(R, N), last_ev=z(R, N),
         visit_n=z(R, N), work_a=z(R, N, dtype=f64), work_b=z(R, N, dtype=f64),
-        nest_start=np.full((R, N), -1, i64), last_exit=np.full((R, N), -1, i64),
+        nest_start=np.full((R, N), NO_TICK, i64), last_exit=np.full((R, N), NO_TICK, i64),
         list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, K, dtype=f64),
         bring_n=z(R, N, Wb), bring_len=z(R, N), bring_head=z(R, N),
         a=z(R, N, K, dtype=f64), b=z(R, N, K, dtype=f64), lo=lo, hi=hi,
@@ -230,7 +220,7 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         n_meas=z(R, K), meas_list=z(R, K, N),
         occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
-        pending_tick=np.full(R, -1, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
+        pending_tick=np.full(R, NO_TICK, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
         scratch_i=z(R, K), scratch_f=z(R, 3, K, dtype=f64),
     )
 
@@ -240,12 +230,12 @@ def allocate_risk(p: Params, reps: int, risk) -> Risk:
     counts [R]) from ``seeding.risk_states`` and ``failures.breakdown_schedule``."""
     R, N, i64 = reps, p.n_robots, np.int64
     return Risk(
-        lost_tick=np.full((R, N), -1, i64),
+        lost_tick=np.full((R, N), NO_TICK, i64),
         rng=np.array(risk[0], dtype=np.uint64, order="C", copy=True),
         fail=np.ascontiguousarray(np.stack([risk[1], risk[2]], axis=1), dtype=i64),
         n=np.ascontiguousarray(np.stack([np.full(R, N, i64), np.asarray(risk[3], i64),
                                          np.zeros(R, i64)], axis=1)),
-        out=np.ascontiguousarray(np.stack([np.full(R, -1, i64), np.zeros(R, i64)], axis=1)),
+        out=np.ascontiguousarray(np.stack([np.full(R, NO_TICK, i64), np.zeros(R, i64)], axis=1)),
         ts_lost=np.zeros((R, timeseries_rows(p)), i64),
     )
 
@@ -263,7 +253,7 @@ def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: 
     return Output(
         end_tick=np.zeros(R, i64), reason=np.zeros(R, i64), events_observed=np.zeros(R, i64),
         events_exposed=np.zeros(R, i64),
-        all_decided_tick=np.full(R, -1, i64), sum_t_obs=np.zeros(R, f64), n_t_obs=np.zeros(R, i64),
+        all_decided_tick=np.full(R, NO_TICK, i64), sum_t_obs=np.zeros(R, f64), n_t_obs=np.zeros(R, i64),
         sum_t_diss=np.zeros(R, f64), n_t_diss=np.zeros(R, i64), n_changes=np.zeros(R, i64),
         samples_area=np.zeros((R, K), i64),
         ts_tick=np.zeros((R, T), i64), ts_counts=np.zeros((R, T, K + 1), i64),

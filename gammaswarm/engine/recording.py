@@ -1,8 +1,7 @@
 """Timeseries rows and the termination test, read off the per-opinion counts."""
 
+from .. import codes
 from .jit import cold
-
-CONSENSUS, OPINION, TIMEOUT, EXTINCT = 0, 1, 2, 3  # result.REASONS
 
 
 @cold
@@ -15,25 +14,26 @@ def write_row(st, out, rk, r, tick):
     for k in range(st.cnt.shape[1]):
         out.ts_counts[r, n, k] = st.cnt[r, k]
     out.ts_events[r, n] = out.events_observed[r]
-    rk.ts_lost[r, n] = st.phase.shape[1] - rk.n[r, 0]  # robots lost so far (failures.py)
+    rk.ts_lost[r, n] = st.phase.shape[1] - rk.n[r, codes.ALIVE]  # robots lost so far (failures.py)
     out.ts_len[r] = n + 1
 
 
 @cold
 def terminated(st, rk, r, kp):
-    """Reason code if the run stops now (checked at the end of a tick), else -1."""
+    """Reason code (codes.REASONS) if the run stops now (checked at the end of a tick),
+    else codes.RUNNING."""
     K = kp.n_areas
-    alive = rk.n[r, 0]  # failures.ALIVE
+    alive = rk.n[r, codes.ALIVE]
     if alive == 0:
-        return EXTINCT
-    if kp.termination == 0:
+        return codes.EXTINCT
+    if kp.termination == codes.STOP_CONSENSUS:
         for k in range(K):
             if st.cnt[r, k] == alive:  # every survivor (failures.py)
-                return CONSENSUS
-    elif kp.termination == 1:
+                return codes.CONSENSUS
+    elif kp.termination == codes.STOP_OPINION:
         if st.cnt[r, K] == 0:
-            return OPINION
-    return -1
+            return codes.OPINION
+    return codes.RUNNING
 
 
 @cold

@@ -12,14 +12,12 @@ measuring robot. The clock is redrawn from tick t whenever n changes at tick t (
 memorylessness: robots start and stop measuring at whole ticks).
 """
 
+from .. import codes
 from .jit import step
 
 from .belief import add_to_window
 from .rng import exponential, randint, uniform
 from .world import NO_EVENT, tick_of
-
-#: estimator codes (layout.ESTIMATORS maps the names to these)
-INTERARRIVAL, EXPOSURE = 0, 1
 
 
 @step
@@ -31,7 +29,7 @@ def perceive(st, out, r, i, k, tick, kp):
     st.last_ev[r, i] = tick
     st.visit_n[r, i] += 1
     st.own_samples[r, i, k] += 1
-    if kp.controller == 1 and kp.estimator == INTERARRIVAL:
+    if kp.controller == codes.DMMD and kp.estimator == codes.INTERARRIVAL:
         st.work_a[r, i], st.work_b[r, i] = add_to_window(
             st, r, i, k, st.work_a[r, i], st.work_b[r, i], 1.0, float(x), kp)
     if kp.rec_samples:

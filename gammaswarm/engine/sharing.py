@@ -13,8 +13,6 @@ when it knows less. An area in which no sender has any evidence is left alone.
 from .jit import leaf
 from .rng import uniform
 
-MEAN, CONFIDENCE = 0, 1  # share_rule codes (layout.SHARE_RULES)
-
 
 @leaf
 def share_confidence(a, b, nest_list, n_nest, in_sums, r, i, K, prior_a, weight, loss, rng, scratch):

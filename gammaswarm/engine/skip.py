@@ -9,6 +9,7 @@ area of highest ``hi``, skips its visit: it stays in the nest for another ``t_di
 sharing). Its belief cannot change while it nests, so it skips again at the next check.
 """
 
+from .. import codes
 from .jit import leaf
 
 
@@ -21,7 +22,7 @@ def skips(opinion, own_samples, lo, hi, r, i, K, warmup, margin):
     for k in range(K):
         if own_samples[r, i, k] < warmup:
             return False
-    j = -1
+    j = codes.NO_AREA
     hi_j = 0.0
     for k in range(K):
         if k != op and (j < 0 or hi[r, i, k] > hi_j):

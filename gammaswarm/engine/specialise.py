@@ -125,7 +125,7 @@ class FoldSwitches(FunctionPass):
                     stmt.value = ir.Const(consts[e.attr], e.loc)
                     changed = True
                     continue
-                # a module's constant (``info_gain.INFO_GAIN``): Numba freezes it anyway,
+                # a module's constant (``codes.INFO_GAIN``): Numba freezes it anyway,
                 # but prunes a branch on it only once it is a constant of the IR
                 m = guard(get_definition, func_ir, e.value)
                 if isinstance(m, (ir.Global, ir.FreeVar)) and isinstance(m.value, types.ModuleType):

@@ -19,19 +19,19 @@ once it has delivered it. Controllers never draw hazard events.
 
 import math
 
+from .. import codes
 from .jit import cold, leaf, step
 from .rng import uniform
 
 NO_EVENT = 2**62
 _NO_EVENT_F = float(2**62)
-POISSON, WEIBULL = 0, 1
 
 
 @leaf
 def gap(s, rate, hazard, inv_shape, gamma_factor):
     """One interarrival gap of a process with the given mean rate (real ticks)."""
     e = -math.log1p(-uniform(s))
-    if hazard == WEIBULL:
+    if hazard == codes.WEIBULL:
         return e ** inv_shape * (1.0 / (rate * gamma_factor))
     return e * (1.0 / rate)
 
@@ -70,7 +70,7 @@ def advance(st, r, k, kp):
 @step
 def _earliest(st, r, n_areas):
     best_t = NO_EVENT
-    best_k = -1
+    best_k = codes.NO_AREA
     for k in range(n_areas):
         if st.ev_tick[r, k] < best_t:
             best_t = st.ev_tick[r, k]
@@ -81,7 +81,7 @@ def _earliest(st, r, n_areas):
 @step
 def next_event(st, r, kp):
     """(tick, area) of the world's earliest pending event, ties to the lowest area;
-    (NO_EVENT, -1) if none. Rate changes due before it are applied first."""
+    (NO_EVENT, codes.NO_AREA) if none. Rate changes due before it are applied first."""
     best_t, best_k = _earliest(st, r, kp.n_areas)
     n_changes = kp.n_rate_changes  # a constant 0 in loops without rate changes (specialise.py),
     # so that the loop below is pruned from them
