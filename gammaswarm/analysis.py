@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from .params import PARAMETERS, ConfigError
+from .tables import TABLES, DatasetError, load_table, parquet_files as _parquet_files
 
 __all__ = [
     "DatasetError", "Dataset", "open_dataset", "load_dataset", "load_table",
@@ -41,66 +42,11 @@ __all__ = [
     "paired_runs", "exposure_column", "scenario_labels", "scorecard", "SCORECARD_METRICS",
 ]
 
-TABLES = ("runs", "timeseries", "samples", "robots", "events")
 # functions of `rates` (correct_area is not: with rate_changes it depends on when a run ended)
 DERIVED = ("n_areas", "correct_area_initial")
 # Parameters listed first are kept when several varying columns say the same thing
 # (algorithm=dmmd_high_prior also changes prior_b; env=easy also sets rates).
 _PRIORITY = ("algorithm", "env", "termination", "preset")
-
-
-class DatasetError(ConfigError):
-    """A directory that is not (or not a readable) gammaswarm dataset. A ConfigError, so
-    the command line reports it as one line with exit code 2."""
-
-
-# --- loading ---------------------------------------------------------------------------
-
-def _parquet_files(folder: Path) -> list[Path]:
-    if not folder.is_dir():
-        return []
-    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith((".", "_")))
-
-
-def _arrow_dataset(folder: Path):
-    import pyarrow.dataset as pads
-    # page checksums (written by gammaswarm): a damaged file fails instead of giving wrong numbers
-    fmt = pads.ParquetFileFormat(default_fragment_scan_options=pads.ParquetFragmentScanOptions(
-        page_checksum_verification=True))
-    return pads.dataset([str(p) for p in _parquet_files(folder)], format=fmt)
-
-
-def load_table(path: str | Path, table: str, columns: Sequence[str] | None = None,
-               run_ids: Iterable[str] | None = None, filters=None) -> pd.DataFrame:
-    """Read one table (``runs``, ``timeseries``, ``samples`` or ``robots``) of the dataset
-    at ``path`` into a DataFrame.
-
-    ``columns``: the columns to read (default all; names not in the table are skipped,
-    so ``n_2`` may be asked of a two-area dataset). ``run_ids``: read only these runs
-    (pushed down to Parquet, so a few runs of a large ``samples`` table are cheap).
-    ``filters``: any further ``pyarrow.dataset`` expression, e.g.
-    ``pyarrow.dataset.field("algorithm") == "dmmd"`` (timeseries, samples and robots rows
-    carry the parameters a sweep varies). Temporary files of a running sweep are skipped.
-    """
-    import pyarrow.dataset as pads
-
-    if table not in TABLES:
-        raise DatasetError(f"table must be one of {', '.join(TABLES)}, got {table!r}")
-    folder = Path(path) / table
-    if not _parquet_files(folder):
-        raise DatasetError(f"{path} has no {table} table ({folder}/*.parquet)")
-    try:
-        dset = _arrow_dataset(folder)
-        names = dset.schema.names
-        cols = None if columns is None else [c for c in dict.fromkeys(columns) if c in names]
-        expr = filters
-        if run_ids is not None:
-            ids = pads.field("run_id").isin(list(run_ids))
-            expr = ids if expr is None else expr & ids
-        tbl = dset.to_table(columns=cols, filter=expr)
-    except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
-        raise DatasetError(f"cannot read {folder}: {str(e).splitlines()[0]}") from None
-    return tbl.to_pandas()
 
 
 @dataclass

@@ -4,6 +4,7 @@ signal ends a command at once with exit code 128 + its number (gammaswarm/clitoo
 
 from __future__ import annotations
 
+import re
 import sys
 from typing import List, Optional
 
@@ -11,8 +12,8 @@ import typer
 
 from .clitools import (OneLineErrors, compile_note, fail, install_signal_handlers, integer,
                        interrupt_exit_code, interrupt_verb, out_path, user_errors)
+from .errors import OutputError
 from .params import parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
-from .result import TABLES, OutputError
 
 __all__ = ["app", "main", "fail", "user_errors"]
 
@@ -37,11 +38,16 @@ def _top(version: bool = typer.Option(False, "--version", callback=_print_versio
 def _params_epilog() -> str:
     # rich joins single newlines, so every entry is its own paragraph
     head = "Parameters for --set key=value (value is TOML: 0.5, true, [1e-4,2e-4], or a word):"
-    from rich.markup import escape  # "[tick, rate_0, ..]" is not a markup tag
-
-    rows = [escape(f"  {name} ({kind}, default {default}): {meaning}")
+    rows = [_literal(f"  {name} ({kind}, default {default}): {meaning}")
             for name, kind, default, meaning in parameter_help()]
     return "\n\n".join([head, *rows])
+
+
+def _literal(text: str) -> str:
+    """``text`` shown as written by rich's markup ("[tick, rate_0, ..]" is not a tag): a
+    backslash before every opening bracket (and doubled backslashes before one). Done
+    here rather than with rich.markup.escape, so that defining the command imports no rich."""
+    return re.sub(r"(\\*)\[", lambda m: m.group(1) * 2 + "\\[", text)
 
 
 def collect_overrides(sets: Optional[List[str]]) -> dict:
@@ -81,7 +87,7 @@ def run(
     from .engine import loop_key
     from .memory import check_run
     from .params import make_params
-    from .result import check_writable
+    from .result import TABLES, check_writable
 
     params = make_params(run_overrides(algorithm=algorithm, env=env, preset=preset,
                                        termination=termination, max_ticks=max_ticks, sets=set_))
@@ -149,7 +155,10 @@ def main() -> None:
 
 
 def _register_subcommands() -> None:
-    """Subcommands defined beside their feature modules register themselves here."""
+    """Subcommands defined beside their feature modules register themselves here. Each
+    ``cli`` module is light (typer and the parameter metadata): a command imports the
+    engine, pandas or matplotlib inside its body, so ``--help`` and ``--version`` load none
+    of them (tests/test_imports.py checks)."""
     from .report import cli as report_cli
     from .sensitivity import cli as sensitivity_cli
     from .sweep import cli as sweep_cli

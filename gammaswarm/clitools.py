@@ -21,8 +21,7 @@ from typing import Callable
 import typer
 from typer.core import TyperGroup
 
-from .params import ConfigError
-from .result import OutputError
+from .errors import ConfigError, OutputError
 
 __all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "interrupt_verb", "install_signal_handlers",
            "exit_interrupted",

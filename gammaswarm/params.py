@@ -20,6 +20,8 @@ import tomllib
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from .errors import ConfigError  # defined there: the command line catches it without NumPy
+
 __all__ = [
     "ConfigError",
     "Params",
@@ -30,10 +32,6 @@ __all__ = [
     "parse_value",
     "parameter_help",
 ]
-
-
-class ConfigError(ValueError):
-    """A configuration problem, reported to the user as one line."""
 
 
 # Preset layer: readings of the paper's ambiguous rules. "literal" is SPEC.md section 2 as

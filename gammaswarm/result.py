@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import codes
+from .errors import OutputError
 from .params import PARAMETERS, Params, correct_area_of
 
 REASON_CODE = codes.REASONS
@@ -29,8 +30,6 @@ REASONS = tuple(sorted(REASON_CODE, key=REASON_CODE.get))
 TABLES = ("runs", "timeseries", "samples", "robots", "events")
 
 
-class OutputError(OSError):
-    """The output directory cannot be written."""
 
 
 @dataclass

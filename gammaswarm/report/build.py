@@ -7,7 +7,6 @@ import os
 import re
 import shutil
 import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,59 +18,14 @@ from ..result import OutputError, check_writable
 from . import figures as F
 from . import markdown as md
 from . import paired
+from . import scorecard as sc
+from .contents import Figure, Report, Setting, Writer as _Writer
+from .text import value
 
 __all__ = ["make_report", "Report", "Setting"]
 
 MAX_SERIES = 8          # Fig. 3c curves before other varied parameters are pooled
 DEFAULT_INSET = 3e6     # the paper's inset: first 3x10^6 ticks
-
-
-@dataclass(frozen=True)
-class Setting:
-    """An environment setting: the ``env`` name and ``rates`` (JSON text) of some runs."""
-
-    env: str
-    rates: str
-    label: str
-    slug: str
-
-    @property
-    def key(self) -> tuple[str, str]:
-        return (self.env, self.rates)
-
-    def select(self, runs: pd.DataFrame) -> pd.DataFrame:
-        return runs[(runs["env"] == self.env) & (runs["rates"] == self.rates)]
-
-
-@dataclass
-class Figure:
-    file: str
-    kind: str      # "interarrival", "events", "accuracy_time", "accuracy_over_time", "scorecard"
-    title: str
-    caption: str
-    setting: Setting | None = None
-
-
-@dataclass
-class Report:
-    """What :func:`make_report` wrote (all paths relative to ``out``)."""
-
-    dataset: ga.Dataset
-    out: Path
-    keys: list[str]
-    settings: list[Setting]
-    summary: pd.DataFrame
-    interarrival: pd.DataFrame | None = None
-    paired: pd.DataFrame | None = None   # report/paired.py
-    figures: list[Figure] = field(default_factory=list)
-    tables: list[str] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    sections_skipped: dict[str, str] = field(default_factory=dict)
-    scorecard: pd.DataFrame | None = None
-
-    @property
-    def files(self) -> list[str]:
-        return [f.file for f in self.figures] + self.tables + ["report.md", "report.json"]
 
 
 def _settings(runs: pd.DataFrame) -> list[Setting]:
@@ -144,32 +98,6 @@ def _clean_previous(out: Path) -> None:
             path = out / name
             if path.is_file():
                 path.unlink()
-
-
-class _Writer:
-    def __init__(self, out: Path, dpi: int):
-        self.out, self.dpi = out, dpi
-
-    def figure(self, fig, name: str) -> str:
-        try:
-            fig.savefig(self.out / name, dpi=self.dpi)
-        except OSError as e:
-            raise OutputError(f"cannot write {self.out / name}: {e.strerror or e}") from None
-        return name
-
-    def csv(self, df: pd.DataFrame, name: str) -> str:
-        try:
-            df.to_csv(self.out / name, index=False)
-        except OSError as e:
-            raise OutputError(f"cannot write {self.out / name}: {e.strerror or e}") from None
-        return name
-
-    def text(self, text: str, name: str) -> str:
-        try:
-            (self.out / name).write_text(text, encoding="utf-8")
-        except OSError as e:
-            raise OutputError(f"cannot write {self.out / name}: {e.strerror or e}") from None
-        return name
 
 
 def make_report(dataset: str | Path | ga.Dataset, out: str | Path | None = None, *,
@@ -408,7 +336,7 @@ def _accuracy_over_time_section(rep: Report, w: _Writer, keys: list[str], algori
         for i, (_, combo) in enumerate(combos.iterrows()):
             values = {k: combo[k] for k in series_keys}
             alg = values["algorithm"]
-            others = ", ".join(f"{k}={md.value(v)}" for k, v in values.items() if k != "algorithm")
+            others = ", ".join(f"{k}={value(v)}" for k, v in values.items() if k != "algorithm")
             label = F.algorithm_label(alg) + (f" ({others})" if others else "")
             color = (F.algorithm_color(alg, algorithms) if len(series_keys) == 1
                      else F.SERIES_COLORS[i % len(F.SERIES_COLORS)])
@@ -465,7 +393,6 @@ def _drops_sentence(sel: pd.DataFrame, ts: pd.DataFrame, keys: list[str], series
 
 def _scorecard_section(rep: Report, w: _Writer, algorithms: list[str]) -> None:
     """Every algorithm against dmmd, scenario by scenario (report/scorecard.py)."""
-    from . import scorecard as sc
 
     runs = rep.dataset.runs
     if not sc.applies(runs, rep.keys):
@@ -487,7 +414,7 @@ def _scorecard_section(rep: Report, w: _Writer, algorithms: list[str]) -> None:
 
 
 def _point_label(row: pd.Series, keys: list[str], skip=()) -> str:
-    parts = [f"{k}={md.value(row[k])}" for k in keys if k not in skip and k != "termination"
+    parts = [f"{k}={value(row[k])}" for k in keys if k not in skip and k != "termination"
              and not re.fullmatch(r"rate_\d+", k)]
     return (", " + ", ".join(parts)) if parts else ""
 

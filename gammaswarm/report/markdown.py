@@ -2,69 +2,18 @@
 
 from __future__ import annotations
 
-import json
-import math
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Sequence
 
-import numpy as np
 import pandas as pd
 
 from .. import analysis as ga
 from ..params import PARAMETERS
-
-if TYPE_CHECKING:
-    from .build import Report
+from .contents import Report
+from .paired import markdown_section
+from .scorecard import scorecard_table_md
+from .text import _missing, count, frac, table, ticks, value
 
 __all__ = ["render", "table", "value", "ticks", "count"]
-
-
-def _missing(v: Any) -> bool:
-    try:
-        return v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v))
-    except TypeError:
-        return False
-
-
-def value(v: Any) -> str:
-    """A parameter value as text: rates as ``1/20000, 1/10000``, floats with 4 digits."""
-    if _missing(v):
-        return "–"
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, str) and v.startswith("["):
-        try:
-            return "[" + ", ".join(ga.rate_label(float(r)) for r in json.loads(v)) + "]"
-        except (ValueError, TypeError):
-            return v
-    if isinstance(v, bool):
-        return str(v).lower()
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
-def ticks(x: Any) -> str:
-    """Ticks (or any large count) rounded to a whole number: ``1,234,568``."""
-    if _missing(x):
-        return "–"
-    return f"{float(x):,.0f}"
-
-
-count = ticks
-
-
-def frac(x: Any, digits: int = 3) -> str:
-    return "–" if _missing(x) else f"{float(x):.{digits}f}"
-
-
-def table(headers: Sequence[str], rows: Sequence[Sequence[str]], align: Sequence[str] | None = None) -> str:
-    """A Markdown pipe table; ``align`` per column: ``l`` or ``r``."""
-    align = align or ["l"] * len(headers)
-    esc = lambda s: str(s).replace("|", "\\|")  # noqa: E731
-    lines = ["| " + " | ".join(esc(h) for h in headers) + " |",
-             "|" + "|".join(":---" if a == "l" else "---:" for a in align) + "|"]
-    lines += ["| " + " | ".join(esc(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
 
 
 def summary_table(summary: pd.DataFrame, keys: Sequence[str]) -> str:
@@ -107,8 +56,8 @@ def _constants(runs: pd.DataFrame, keys: Sequence[str]) -> list[list[str]]:
     return rows
 
 
-def render(rep: "Report") -> str:
-    """The whole report.md of a :class:`~gammaswarm.report.build.Report`."""
+def render(rep: Report) -> str:
+    """The whole report.md of a :class:`~gammaswarm.report.contents.Report`."""
     ds, runs = rep.dataset, rep.dataset.runs
     out: list[str] = []
     out.append(f"# gammaswarm report: `{ds.path}`\n")
@@ -142,7 +91,6 @@ def render(rep: "Report") -> str:
                "`max_ticks`. Events: events observed per run, summed over robots. Quartiles by "
                "linear interpolation. The same numbers, unrounded: `summary.csv`.\n")
     out.append(summary_table(rep.summary, rep.keys) + "\n")
-    from .paired import markdown_section
     out.append(markdown_section(rep))
 
     out.append("## Fig. 2a/2b: measured interarrival times\n")
@@ -171,7 +119,6 @@ def render(rep: "Report") -> str:
     out += _figures_md(rep, "accuracy_over_time")
 
     if rep.scorecard is not None:
-        from .scorecard import scorecard_table_md
         out.append("## Scorecard: every algorithm against dmmd\n")
         out += _figures_md(rep, "scorecard")
         out.append("Δ: mean paired difference (algorithm − dmmd) over the repetitions both ran, "
@@ -188,7 +135,7 @@ def render(rep: "Report") -> str:
     return "\n".join(out)
 
 
-def _figures_md(rep: "Report", kind: str) -> list[str]:
+def _figures_md(rep: Report, kind: str) -> list[str]:
     figs = [f for f in rep.figures if f.kind == kind]
     head = len(figs) > 1
     return [(f"### {f.title}\n\n" if head else "") + f"![{f.title}]({f.file})\n\n{f.caption}\n"

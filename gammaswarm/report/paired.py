@@ -12,16 +12,14 @@ from __future__ import annotations
 
 import json
 import math
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
 import pandas as pd
 
 from .. import analysis as ga
-from . import markdown as md
-
-if TYPE_CHECKING:
-    from .build import Report, _Writer
+from . import text as md
+from .contents import Report, Writer
 
 __all__ = ["paired_comparisons", "add_to_report", "markdown_section", "METRICS", "WORLD"]
 
@@ -100,7 +98,7 @@ def paired_comparisons(runs: pd.DataFrame, keys: Sequence[str], reference: str |
     return pd.DataFrame(rows), None
 
 
-def add_to_report(rep: "Report", w: "_Writer") -> None:
+def add_to_report(rep: Report, w: Writer) -> None:
     """The report's hook: compute the comparisons, write ``paired.csv``, keep the table in
     ``rep.paired`` (or the reason in ``rep.sections_skipped["paired"]``)."""
     table, why = paired_comparisons(rep.dataset.runs, rep.keys)
@@ -111,7 +109,7 @@ def add_to_report(rep: "Report", w: "_Writer") -> None:
     rep.tables.append(w.csv(table, "paired.csv"))
 
 
-def as_json(rep: "Report"):
+def as_json(rep: Report):
     table = getattr(rep, "paired", None)
     return None if table is None else json.loads(table.to_json(orient="records"))
 
@@ -125,7 +123,7 @@ def _num(metric: str, x: float, sign: bool = False) -> str:
     return f"{x:{'+' if sign and x else ''},.{digits}f}"
 
 
-def markdown_section(rep: "Report") -> str:
+def markdown_section(rep: Report) -> str:
     """The "Paired comparisons" section of report.md ("" when the report has none)."""
     table = getattr(rep, "paired", None)
     if table is None:

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from .. import analysis as ga
-from . import markdown as md
+from . import text as md
 from .figures import _figure, _rc, _ticks_fmt, algorithm_color, algorithm_label
 
 __all__ = ["applies", "scorecard_figure", "scorecard_table_md", "REFERENCE"]

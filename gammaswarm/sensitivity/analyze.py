@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis import DatasetError, load_table
+from ..tables import DatasetError, load_table
 from ..result import atomic_write, write_table_atomic
 from .indices import NOISE_TARGET, morris_indices, noise, sobol_indices
 from .spec import DERIVED_OUTPUTS, SensitivitySpec, parse_sensitivity, setting_label

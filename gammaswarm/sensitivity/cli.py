@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from ..cli import user_errors
+from ..clitools import user_errors
 
 
 def register(app: typer.Typer) -> None:

@@ -14,7 +14,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from ..analysis import load_table
+from ..tables import load_table
 from ..result import OutputError, atomic_write
 from ..sweep.execute import Reporter, run_sweep
 from .analyze import RESULTS_DIR, SPEC_FILE, SensitivityResult, analyze_runs, write

@@ -6,7 +6,24 @@ owns the output directory (schema, manifest, resume), ``cli`` the ``sweep`` comm
 See ``docs/sweeps.md``.
 """
 
-from .spec import DesignPoint, SweepSpec, load_spec, parse_spec
-from .execute import run_sweep
+# Names are imported on first use, so that ``gammaswarm sweep --help`` (which imports
+# ``gammaswarm.sweep.cli``) loads neither NumPy nor pandas.
+_DEFINED_IN = {"SweepSpec": "spec", "DesignPoint": "spec", "load_spec": "spec", "parse_spec": "spec",
+               "run_sweep": "execute"}
 
-__all__ = ["SweepSpec", "DesignPoint", "load_spec", "parse_spec", "run_sweep"]
+__all__ = list(_DEFINED_IN)
+
+
+def __getattr__(name):  # PEP 562: import the module that defines ``name`` on first use
+    module = _DEFINED_IN.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
