@@ -23,18 +23,22 @@ def resolve_params(params: Params | dict | None = None, **overrides: Any) -> Par
 
 def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 0, point: int = 0,
              first_rep: int = 0, samples: bool = False, robots: bool = False,
-             events: bool = False, engine: str = "fast", **overrides: Any) -> Result:
+             events: bool = False, trace: bool = False, engine: str = "fast",
+             **overrides: Any) -> Result:
     """Run ``reps`` repetitions of one configuration.
 
     ``params`` is a :class:`Params` (or dict); keyword ``overrides`` change single
     parameters, e.g. ``simulate(algorithm="dmmd", env="easy", ci_window=0, reps=64)``.
+    ``trace=True`` records every robot state change and world event (``.trace``; meant for
+    short, small runs: a run whose trace could exceed ``memory.trace_limit()`` rows is
+    refused).
     Repetition ``r`` (``first_rep <= r < first_rep + reps``) uses the random stream
     ``SeedSequence(seed, spawn_key=(point, r))``, so any block of repetitions gives the
     same rows as the whole batch. ``engine="reference"`` runs the slow tick-by-tick twin.
     The hazard world of repetition ``r`` is seeded from ``(seed, r)`` alone
     (docs/model.md, "Random streams"), so two configurations with the same seed and world
     parameters face the same hazards. Returns a :class:`Result` with ``.runs``,
-    ``.timeseries`` (and ``.samples``, ``.robots``, ``.events`` when asked for) as
+    ``.timeseries`` (and ``.samples``, ``.robots``, ``.events``, ``.trace`` when asked for) as
     DataFrames.
     """
     p = resolve_params(params, **overrides)
@@ -48,20 +52,25 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
             raise ConfigError(f"{name} must be >= 0, got {value}")
     if engine not in ("fast", "reference"):
         raise ConfigError(f"engine must be 'fast' or 'reference', got {engine!r}")
-    from .memory import batch_reps
-    chunk = batch_reps(p, reps, samples=samples, robots=robots, events=events)
+    if trace and engine != "fast":
+        raise ConfigError("trace is recorded by the fast engine only (engine='fast')")
+    from .memory import batch_reps, check_trace
+    if trace:
+        check_trace(p)
+    chunk = batch_reps(p, reps, samples=samples, robots=robots, events=events, trace=trace)
     if chunk < reps:  # too large for memory at once: blocks of repetitions, same rows
         return Result.concat([
             simulate(p, reps=min(chunk, reps - i), seed=seed, point=point, first_rep=first_rep + i,
-                     samples=samples, robots=robots, events=events, engine=engine)
+                     samples=samples, robots=robots, events=events, trace=trace, engine=engine)
             for i in range(0, reps, chunk)])
     t0 = time.perf_counter()
     if engine == "fast":
         from .engine import run_batch
     else:
         from .reference import run_batch
+    extra = {"trace": True} if trace else {}
     recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
-                     samples=samples, robots=robots, events=events)
+                     samples=samples, robots=robots, events=events, **extra)
     meta = {"engine": engine, "wall_s": time.perf_counter() - t0}
     if all(hasattr(r, "n_changes") for r in recs):
         meta["state_changes"] = int(sum(r.n_changes for r in recs))

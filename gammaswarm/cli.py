@@ -77,6 +77,8 @@ def run(
     samples: bool = typer.Option(False, "--samples", help="also record every interarrival sample"),
     robots: bool = typer.Option(False, "--robots", help="also record each robot's final state"),
     events: bool = typer.Option(False, "--events", help="also record every hazard event of the world"),
+    trace: bool = typer.Option(False, "--trace", help="also record every robot state change and hazard "
+                               "event (the trace table: for short, small runs; gammaswarm animate draws it)"),
     quiet: bool = typer.Option(False, "--quiet", help="print only the summary line"),
 ) -> None:
     """Run repetitions of one configuration and print a summary.
@@ -98,6 +100,8 @@ def run(
         if existing:
             raise OutputError(f"{out_dir} already holds {', '.join(existing)}/; choose another --out")
     record = dict(samples=samples, robots=robots, events=events)
+    if trace:
+        record["trace"] = True
     check_run(params, reps, block=RUN_BLOCK, **record)
     if not quiet and sys.stderr.isatty() and (note := compile_note([loop_key(params)])):
         typer.echo(f"note: {note}", err=True)

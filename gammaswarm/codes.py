@@ -81,6 +81,10 @@ RUNNING = -1
 NESTING, MEASURING, LEAVING, RETURNING = 0, 1, 2, 3
 #: the phase of a destroyed robot (engine/failures.py; no timer key carries it)
 LOST = 4
+#: the trace's "phase" of a world event's row (engine.trace_rows); the trace names them all
+EVENT_ROW = 5
+TRACE_PHASES = {"nesting": NESTING, "measuring": MEASURING, "leaving": LEAVING,
+                "returning": RETURNING, "lost": LOST, "event": EVENT_ROW}
 
 #: a robot's opinion when it has none (``State.opinion``, ``State.bcast``); an opinion is
 #: an area's index otherwise, so the engine tests ``op >= 0`` for "decided"

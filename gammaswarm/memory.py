@@ -16,6 +16,12 @@ gives each local worker an equal share.
 A batch larger than the limit runs in smaller blocks of repetitions (the results do not
 depend on the blocks); one that cannot fit even one repetition is refused with one line
 naming the estimate, the limit and the parameter that makes most of it.
+
+The trace (``trace=True``) has a limit of its own, in rows: a run whose trace could hold
+more than ``TRACE_LIMIT`` rows (``$GAMMASWARM_TRACE_LIMIT`` when set; the bound is
+``engine.layout.trace_rows_bound``) is refused by :func:`check_trace` in one line naming
+the bound and the limit; its buffer and table, at the engine's first guess, count in
+the memory estimate like the other records.
 """
 
 from __future__ import annotations
@@ -30,9 +36,11 @@ import numpy as np
 from .params import ConfigError, Params
 
 __all__ = ["RepMemory", "rep_memory", "memory_limit", "format_bytes", "batch_reps", "check_run",
-           "ENV_LIMIT"]
+           "check_trace", "trace_limit", "ENV_LIMIT", "ENV_TRACE_LIMIT", "TRACE_LIMIT"]
 
 ENV_LIMIT = "GAMMASWARM_MEMORY_LIMIT"
+ENV_TRACE_LIMIT = "GAMMASWARM_TRACE_LIMIT"
+TRACE_LIMIT = 10_000_000  # rows one run's trace may hold at most (check_trace)
 TABLE_COPIES = 3          # records copied out of the buffers, the DataFrames, Arrow/Parquet
 RUNS_ROW_BYTES = 4096     # one runs row: ~60 columns, strings as Python objects
 INT = 8                   # bytes of an int64/float64 column value or an object pointer
@@ -57,23 +65,25 @@ def _buffer_bytes(buffers) -> int:
     return sum(math.prod(a.shape[1:]) * a.itemsize for a in buffers)
 
 
-def _engine_bytes(p: Params, samples: bool, events: bool) -> int:
+def _engine_bytes(p: Params, samples: bool, events: bool, trace: bool = False) -> int:
     from .engine.layout import (allocate_output, allocate_state, event_capacity_guess,
-                                sample_capacity_guess)
+                                sample_capacity_guess, trace_capacity_guess)
 
     u64 = np.uint64
     try:
         st = allocate_state(p, 0, np.zeros((0, 4), u64), np.zeros((0, p.n_areas, 4), u64),
                             np.zeros((0, 4), u64))
         out = allocate_output(p, 0, sample_capacity_guess(p) if samples else 0,
-                              event_capacity_guess(p) if events else 0)
+                              event_capacity_guess(p) if events or trace else 0,
+                              trace_capacity_guess(p) if trace else 0)
     except (ValueError, OverflowError, MemoryError):  # a dimension beyond what numpy can index
         return 2**63
     return _buffer_bytes(st) + _buffer_bytes(out)
 
 
-def _table_bytes(p: Params, samples: bool, robots: bool, events: bool) -> int:
-    from .engine.layout import event_capacity_guess, sample_capacity_guess, timeseries_rows
+def _table_bytes(p: Params, samples: bool, robots: bool, events: bool, trace: bool = False) -> int:
+    from .engine.layout import (event_capacity_guess, sample_capacity_guess, timeseries_rows,
+                                trace_capacity_guess)
 
     K = p.n_areas
     rows = RUNS_ROW_BYTES
@@ -84,6 +94,8 @@ def _table_bytes(p: Params, samples: bool, robots: bool, events: bool) -> int:
         rows += p.n_robots * (5 + 4 * K) * INT           # run_id point rep robot opinion a_k b_k events_k visits_k
     if events:
         rows += event_capacity_guess(p) * 7 * INT        # run_id point rep seed tick area watchers
+    if trace:
+        rows += (trace_capacity_guess(p) + event_capacity_guess(p)) * 8 * INT  # run_id point rep tick robot phase area opinion
     return rows
 
 
@@ -91,7 +103,8 @@ _CACHE: dict = {}
 _INTEGERS = None
 
 
-def _signature(p: Params, samples: bool, robots: bool, events: bool = False) -> tuple:
+def _signature(p: Params, samples: bool, robots: bool, events: bool = False,
+               trace: bool = False) -> tuple:
     """Buffer shapes and table rows follow from the integer parameters, the number of
     areas and the sample and event capacities: many design points share one."""
     global _INTEGERS
@@ -102,21 +115,24 @@ def _signature(p: Params, samples: bool, robots: bool, events: bool = False) -> 
         _INTEGERS = attrgetter(*(n for n, f in PARAMETERS.items() if isinstance(f.default, int)))
     ints = _INTEGERS(p)
     capacities = None
-    if samples or events:
-        from .engine.layout import event_capacity_guess, sample_capacity_guess
-        capacities = (sample_capacity_guess(p) if samples else 0, event_capacity_guess(p) if events else 0)
-    return ints, p.n_areas, samples, robots, events, capacities
+    if samples or events or trace:
+        from .engine.layout import event_capacity_guess, sample_capacity_guess, trace_capacity_guess
+        capacities = (sample_capacity_guess(p) if samples else 0,
+                      event_capacity_guess(p) if events or trace else 0,
+                      trace_capacity_guess(p) if trace else 0)
+    return ints, p.n_areas, samples, robots, events, trace, capacities
 
 
 def rep_memory(p: Params, *, samples: bool = False, robots: bool = False, events: bool = False,
-               signature: tuple | None = None) -> RepMemory:
+               trace: bool = False, signature: tuple | None = None) -> RepMemory:
     """What one repetition of ``p`` needs (the reference twin keeps less state than the
     compiled engine; the engine's figure bounds both). ``signature``: ``_signature(p,
     samples, robots, events)`` when the caller has it already."""
-    key = signature or _signature(p, samples, robots, events)
+    key = signature or _signature(p, samples, robots, events, trace)
     hit = _CACHE.get(key)
     if hit is None:
-        hit = RepMemory(_engine_bytes(p, samples, events), _table_bytes(p, samples, robots, events))
+        hit = RepMemory(_engine_bytes(p, samples, events, trace),
+                        _table_bytes(p, samples, robots, events, trace))
         if len(_CACHE) > 4096:
             _CACHE.clear()
         _CACHE[key] = hit
@@ -201,11 +217,11 @@ def format_bytes(n: float) -> str:
 
 # --- checks ----------------------------------------------------------------------------------
 
-def _culprit(p: Params, samples: bool, robots: bool, events: bool) -> str:
+def _culprit(p: Params, samples: bool, robots: bool, events: bool, trace: bool = False) -> str:
     """The size parameter that makes most of the estimate ('' when none stands out)."""
     from .params import PARAMETERS
 
-    full = rep_memory(p, samples=samples, robots=robots, events=events).peak
+    full = rep_memory(p, samples=samples, robots=robots, events=events, trace=trace).peak
     best, saved = "", 0
     for name in SIZE_PARAMETERS:
         default = PARAMETERS[name].default
@@ -213,13 +229,14 @@ def _culprit(p: Params, samples: bool, robots: bool, events: bool) -> str:
             continue
         try:
             smaller = rep_memory(p.replace(**{name: default}), samples=samples, robots=robots,
-                                 events=events).peak
+                                 events=events, trace=trace).peak
         except ConfigError:
             continue
         if full - smaller > saved:
             best, saved = f"{name}={getattr(p, name)}", full - smaller
-    if (samples or events) and not best:
-        return "recording " + " and ".join(t for t, on in (("samples", samples), ("events", events)) if on)
+    if (samples or events or trace) and not best:
+        return "recording " + " and ".join(t for t, on in (("samples", samples), ("events", events),
+                                                            ("the trace", trace)) if on)
     return best if saved > full / 2 else ""
 
 
@@ -230,15 +247,15 @@ def _too_big(what: str, need: int, limit: int, source: str, culprit: str) -> Con
 
 
 def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = False,
-               events: bool = False, limit: tuple[int, str] | None = None,
+               events: bool = False, trace: bool = False, limit: tuple[int, str] | None = None,
                what: str = "one repetition") -> int:
     """How many of ``reps`` repetitions to run in one call so that it fits the memory
     limit (``reps`` when all fit); raise ConfigError when not even one does, or when the
     tables of all ``reps`` (kept together in the result) do not."""
     lim, source = limit or memory_limit()
-    m = rep_memory(p, samples=samples, robots=robots, events=events)
+    m = rep_memory(p, samples=samples, robots=robots, events=events, trace=trace)
     if m.peak > lim:
-        raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots, events))
+        raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots, events, trace))
     if reps * m.peak <= lim:
         return reps
     kept = 2 * reps * m.tables  # the blocks' tables and their concatenation
@@ -250,7 +267,7 @@ def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = Fa
 
 
 def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, robots: bool = False,
-                 events: bool = False, what: str = "one repetition") -> int:
+                 events: bool = False, trace: bool = False, what: str = "one repetition") -> int:
     """Each of ``workers`` local processes' share of the memory limit; raise ConfigError
     when a task of ``reps`` repetitions of ``p`` (the hungriest point of a sweep) cannot
     run in it, even in smaller blocks."""
@@ -258,17 +275,55 @@ def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, r
     share = lim // max(workers, 1)
     shared = f"{source}, shared by {workers} workers" if workers > 1 else source
     try:
-        batch_reps(p, reps, samples=samples, robots=robots, events=events, limit=(share, shared),
-                   what=what)
+        if trace:
+            check_trace(p)
+        batch_reps(p, reps, samples=samples, robots=robots, events=events, trace=trace,
+                   limit=(share, shared), what=what)
     except ConfigError as e:
         hint = ""
-        if workers > 1 and rep_memory(p, samples=samples, robots=robots, events=events).peak <= lim:
+        if workers > 1 and rep_memory(p, samples=samples, robots=robots, events=events,
+                                      trace=trace).peak <= lim:
             hint = "; use fewer --workers"
         raise ConfigError(f"{e}{hint}") from None
     return share
 
 
 def check_run(p: Params, reps: int, *, block: int, samples: bool = False, robots: bool = False,
-              events: bool = False) -> None:
-    """Refuse a ``gammaswarm run`` that cannot fit in memory, before anything runs."""
-    batch_reps(p, reps, samples=samples, robots=robots, events=events)
+              events: bool = False, trace: bool = False) -> None:
+    """Refuse a ``gammaswarm run`` that cannot fit in memory (or whose trace could exceed
+    the trace limit), before anything runs."""
+    if trace:
+        check_trace(p)
+    batch_reps(p, reps, samples=samples, robots=robots, events=events, trace=trace)
+
+
+# --- the trace -------------------------------------------------------------------------------
+
+def trace_limit() -> tuple[int, str]:
+    """(rows one run's trace may hold, where that figure comes from): ``$GAMMASWARM_TRACE_LIMIT``
+    (a whole number of rows) when set, else TRACE_LIMIT."""
+    env = os.environ.get(ENV_TRACE_LIMIT)
+    if env:
+        try:
+            value = int(float(env.replace("_", "")))
+            if value < 1 or value != float(env.replace("_", "")):
+                raise ValueError(env)
+        except ValueError:
+            raise ConfigError(f"{ENV_TRACE_LIMIT} must be a whole number of rows such as 1e7, "
+                              f"got {env!r}") from None
+        return value, ENV_TRACE_LIMIT
+    return TRACE_LIMIT, "the default; set GAMMASWARM_TRACE_LIMIT to change it"
+
+
+def check_trace(p: Params) -> None:
+    """Refuse a run whose trace could hold more rows than the trace limit (the bound of
+    ``engine.layout.trace_rows_bound``: every cycle as short as the model allows), in one
+    line naming the bound and the limit."""
+    from .engine.layout import trace_rows_bound
+
+    rows = trace_rows_bound(p)
+    lim, source = trace_limit()
+    if rows > lim:
+        raise ConfigError(f"the trace of one run could hold up to {rows:,} rows (n_robots={p.n_robots}, "
+                          f"max_ticks={p.max_ticks}), more than the trace limit of {lim:,} rows "
+                          f"({source}); the trace is for short, small runs: lower max_ticks or n_robots")

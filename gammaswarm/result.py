@@ -27,7 +27,9 @@ from .params import PARAMETERS, Params, correct_area_of
 REASON_CODE = codes.REASONS
 #: reason names by code (the runs table's ``reason`` column)
 REASONS = tuple(sorted(REASON_CODE, key=REASON_CODE.get))
-TABLES = ("runs", "timeseries", "samples", "robots", "events")
+TABLES = ("runs", "timeseries", "samples", "robots", "events", "trace")
+#: the trace's phase column, by code (codes.NESTING .. codes.LOST, codes.EVENT_ROW)
+TRACE_PHASES = tuple(sorted(codes.TRACE_PHASES, key=codes.TRACE_PHASES.get))
 
 
 
@@ -59,6 +61,7 @@ class RepRecord:
     first_loss_tick: int = -1      # tick of the first loss, -1 if none
     skipped_visits: int = 0        # visits skipped (skip_margin)
     ts_lost: np.ndarray | None = None  # [T] robots lost by each timeseries row (None: zeros)
+    trace: dict | None = None      # tick, robot, phase (TRACE_PHASES codes), area, opinion: arrays
 
 
 def run_id(point: int, rep: int) -> str:
@@ -176,6 +179,14 @@ def _events_table(point: int, seed: int, first_rep: int, recs: list[RepRecord]) 
     return df
 
 
+def _trace_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    columns = {name: ([r.trace[name] for r in recs], np.int64) for name in ("tick", "robot", "phase", "area", "opinion")}
+    df = _stack(point, first_rep, [len(r.trace["tick"]) for r in recs], columns)
+    df["phase"] = pd.Series(np.asarray(TRACE_PHASES, dtype=object)[df["phase"].to_numpy()], dtype="str",
+                            index=df.index)
+    return df
+
+
 def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     K, N = params.n_areas, params.n_robots
     columns = {"robot": ([np.arange(N)] * len(recs), np.int64),
@@ -201,6 +212,7 @@ class Result:
     samples: pd.DataFrame | None = None
     robots: pd.DataFrame | None = None
     events: pd.DataFrame | None = None
+    trace: pd.DataFrame | None = None
     meta: dict = field(default_factory=dict)
 
     @classmethod
@@ -215,7 +227,7 @@ class Result:
             meta["state_changes"] = sum(r.meta["state_changes"] for r in parts)
         return cls(params=parts[0].params, runs=cat("runs"), timeseries=cat("timeseries"),
                    samples=cat("samples"), robots=cat("robots"), events=cat("events"),
-                   meta=parts[0].meta | meta)
+                   trace=cat("trace"), meta=parts[0].meta | meta)
 
     def tables(self) -> dict[str, pd.DataFrame]:
         return {name: getattr(self, name) for name in TABLES if getattr(self, name) is not None}
@@ -358,5 +370,6 @@ def build_result(params: Params, recs: list[RepRecord], *, point: int = 0, seed:
     samples = _samples_table(point, first_rep, recs) if recs and recs[0].samples is not None else None
     robots = _robots_table(params, point, first_rep, recs) if recs and recs[0].robots is not None else None
     events = _events_table(point, seed, first_rep, recs) if recs and recs[0].events is not None else None
+    trace = _trace_table(point, first_rep, recs) if recs and recs[0].trace is not None else None
     return Result(params=params, runs=runs, timeseries=ts, samples=samples, robots=robots, events=events,
-                  meta=meta or {})
+                  trace=trace, meta=meta or {})

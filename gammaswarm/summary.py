@@ -40,4 +40,4 @@ def print_run_summary(res, out=None, quiet: bool = False) -> None:
     console.print(t)
     if out is not None:
         console.print(f"wrote {out}/runs, {out}/timeseries" + "".join(
-            f", {out}/{n}" for n in ("samples", "robots") if getattr(res, n) is not None), markup=False)
+            f", {out}/{n}" for n in ("samples", "robots", "events", "trace") if getattr(res, n) is not None), markup=False)

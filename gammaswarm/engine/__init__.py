@@ -25,7 +25,7 @@ from ..seeding import rep_states, risk_states, sense_states, world_states
 from ..system import usable_cores
 from .failures import breakdown_schedule
 from .layout import (allocate_output, allocate_risk, allocate_state, event_capacity_guess, kernel_params,
-                     sample_capacity_guess)
+                     sample_capacity_guess, trace_capacity_guess)
 from .quantile import run_tables
 
 __all__ = ["run_batch", "kernel_cached", "loop_key"]
@@ -136,12 +136,12 @@ def default_threads() -> int:
 
 
 def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int,
-         threads: int | None = None):
+         trace_capacity: int = 0, threads: int | None = None):
     """Run one batch. ``streams`` = (robot [R, 4], world [R, K, 4], sensing [R, 4]) states;
     ``risk`` = the risk buffers' inputs (damage stream, breakdown schedule)."""
     reps = streams[0].shape[0]
     st = allocate_state(p, reps, *streams)
-    out = allocate_output(p, reps, capacity, event_capacity)
+    out = allocate_output(p, reps, capacity, event_capacity, trace_capacity)
     rk = allocate_risk(p, reps, risk)
     from .kernel import loop_for
     from .specialise import switches
@@ -220,8 +220,9 @@ def run_on_threads(run, blocks: list, poll_s: float = 0.1, call_s: float = 0.01)
 
 
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
-              samples: bool = False, robots: bool = False, events: bool = False) -> list[RepRecord]:
-    kp = kernel_params(p, rec_samples=samples, rec_events=events)
+              samples: bool = False, robots: bool = False, events: bool = False,
+              trace: bool = False) -> list[RepRecord]:
+    kp = kernel_params(p, rec_samples=samples, rec_events=events, rec_trace=trace)
     # the sensing stream is drawn from only by noisy sensing (sensing.py): seeded only then
     noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0
     streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas),
@@ -230,15 +231,18 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
             *breakdown_schedule(p, seed, first_rep, reps))
     capacity = sample_capacity_guess(p) if samples else 0
-    e_capacity = event_capacity_guess(p) if events else 0
-    st, out, rk = _run(p, kp, streams, risk, capacity, e_capacity)
-    # repetitions whose samples or events overflowed the guess are rerun from their seeds
-    # with enough room (a repetition's result does not depend on its batch)
-    over = np.flatnonzero((out.s_len > capacity) | (out.e_len > e_capacity))
+    # the trace's hazard events are the events log's (kernel_params: rec_events)
+    e_capacity = event_capacity_guess(p) if kp.rec_events else 0
+    t_capacity = trace_capacity_guess(p) if trace else 0
+    st, out, rk = _run(p, kp, streams, risk, capacity, e_capacity, t_capacity)
+    # repetitions whose samples, events or trace overflowed the guess are rerun from their
+    # seeds with enough room (a repetition's result does not depend on its batch)
+    over = np.flatnonzero((out.s_len > capacity) | (out.e_len > e_capacity) | (out.tr_len > t_capacity))
     extra = {}
     if over.size:
         _, out2, _ = _run(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
-                          max(capacity, int(out.s_len[over].max())), max(e_capacity, int(out.e_len[over].max())))
+                          max(capacity, int(out.s_len[over].max())), max(e_capacity, int(out.e_len[over].max())),
+                          max(t_capacity, int(out.tr_len[over].max())))
         extra = {j: (out2, m) for m, j in enumerate(over)}
     recs = []
     for r in range(reps):
@@ -267,9 +271,35 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             e = int(o.e_len[m])
             rec.events = {"tick": o.e_tick[m, :e].copy(), "area": o.e_area[m, :e].copy(),
                           "watchers": o.e_watch[m, :e].copy()}
+        if trace:
+            e = int(o.e_len[m])
+            rec.trace = trace_rows(o.tr[m, :int(o.tr_len[m])], o.e_tick[m, :e], o.e_area[m, :e],
+                                   rk.lost_tick[r])
         if robots:
             rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
                           "events": st.own_samples[r].copy(), "visits": st.visits[r].copy(),
                           "lost_tick": rk.lost_tick[r].copy()}
         recs.append(rec)
     return recs
+
+
+def trace_rows(changes: np.ndarray, e_tick: np.ndarray, e_area: np.ndarray, lost_tick: np.ndarray) -> dict:
+    """One repetition's trace in tick order: its state changes ``changes`` ([C, 5]: tick,
+    robot, phase, area, opinion, in the order the run loop made them), the world's events
+    (robot -1, phase codes.EVENT_ROW, opinion -1) and the robots' losses (phase codes.LOST,
+    from ``lost_tick``; the robot's opinion is not kept: -1). Within a tick, the run loop's
+    order (docs/model.md): timers' state changes, then real events, then losses."""
+    from ..codes import EVENT_ROW, LOST
+
+    lost = np.flatnonzero(lost_tick >= 0)
+    E, L = len(e_tick), len(lost)
+    neg = lambda n: np.full(n, -1, np.int64)  # noqa: E731
+    tick = np.concatenate([changes[:, 0], e_tick, lost_tick[lost]])
+    kind = np.concatenate([np.zeros(len(changes), np.int64), np.ones(E, np.int64), np.full(L, 2, np.int64)])
+    order = np.lexsort((kind, tick))  # stable: the loop's order within a tick and kind
+    cols = {"tick": tick,
+            "robot": np.concatenate([changes[:, 1], neg(E), lost.astype(np.int64)]),
+            "phase": np.concatenate([changes[:, 2], np.full(E, EVENT_ROW, np.int64), np.full(L, LOST, np.int64)]),
+            "area": np.concatenate([changes[:, 3], e_area, neg(L)]),
+            "opinion": np.concatenate([changes[:, 4], neg(E), neg(L)])}
+    return {name: np.ascontiguousarray(v[order], dtype=np.int64) for name, v in cols.items()}

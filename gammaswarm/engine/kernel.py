@@ -36,7 +36,7 @@ from . import baseline, dmmd, failures, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, earliest, key_phase, key_robot, key_tick
 from .heap import reset, set_key
 from .nest import flush_pending
-from .recording import log_event, terminated, write_row
+from .recording import log_change, log_event, terminated, write_row
 
 
 def _build(SWITCHES):
@@ -162,6 +162,8 @@ def _build(SWITCHES):
                 out.n_changes[r] += 1
                 changed |= ch
                 set_key(h, i, new_key)
+                if kp.rec_trace:  # a cold call: off, a predicted branch per change
+                    log_change(st_, out_, r, i, t, key_phase(new_key, B))
             while next_row < end:
                 write_row(st_, out_, rk_, r, next_row)
                 next_row += rec

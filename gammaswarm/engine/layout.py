@@ -49,7 +49,8 @@ KernelParams = namedtuple("KernelParams", [
     "max_stay",        # longest possible nest stay (bounds the duplicate-ballot scan)
     "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
     "rec_samples",     # bool
-    "rec_events",      # bool: log every world event (events table)
+    "rec_events",      # bool: log every world event (events table; on for the trace too)
+    "rec_trace",       # bool: log every robot state change (trace table)
     # robots at risk and the proposed rules (failures.py, sharing.py, info_gain.py, skip.py)
     "damage_prob",     # per robot and real event exposed to
     "share_rule",      # SHARE_RULES
@@ -135,10 +136,12 @@ Output = namedtuple("Output", [
     "ts_tick", "ts_counts", "ts_events", "ts_len",  # [R, T], [R, T, K+1], [R, T], [R]
     "s_robot", "s_area", "s_tick", "s_x", "s_from", "s_len",  # [R, S] ..., [R]
     "e_tick", "e_area", "e_watch", "e_len",  # world events [R, E] ..., [R]
+    "tr", "tr_len",                  # trace [R, C, 5]: tick robot phase area opinion; [R]
 ])
 
 
-def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False) -> KernelParams:
+def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False,
+                  rec_trace: bool = False) -> KernelParams:
     from ..algorithms import get_algorithm
 
     alg = get_algorithm(p.algorithm)
@@ -176,7 +179,8 @@ def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False) -> Ker
         record_every=p.record_every, tick_cap=tick_cap,
         # a skipping robot's stay has no bound, so the duplicate-ballot scan always runs
         max_stay=tick_cap if p.skip_margin > 0 else max_stay,
-        rec_samples=bool(rec_samples), rec_events=bool(rec_events),
+        rec_samples=bool(rec_samples), rec_events=bool(rec_events or rec_trace),
+        rec_trace=bool(rec_trace),
         damage_prob=float(p.damage_prob), share_rule=SHARE_RULES[p.share_rule],
         target_rule=TARGET_RULES[p.target_rule], skip_margin=float(p.skip_margin),
         never_tick=2 * tick_cap,
@@ -244,7 +248,8 @@ def timeseries_rows(p: Params) -> int:
     return p.max_ticks // p.record_every + 2
 
 
-def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: int = 0) -> Output:
+def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: int = 0,
+                    trace_capacity: int = 0) -> Output:
     R, K = reps, p.n_areas
     T = timeseries_rows(p)
     S = sample_capacity
@@ -262,6 +267,7 @@ def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: 
         s_x=np.zeros((R, S), f64), s_from=np.zeros((R, S), np.bool_), s_len=np.zeros(R, i64),
         e_tick=np.zeros((R, E), i64), e_area=np.zeros((R, E), i64), e_watch=np.zeros((R, E), i64),
         e_len=np.zeros(R, i64),
+        tr=np.zeros((R, trace_capacity, 5), i64), tr_len=np.zeros(R, i64),
     )
 
 
@@ -281,3 +287,28 @@ def event_capacity_guess(p: Params) -> int:
     with more is rerun with room."""
     expected = _top_rate(p) * p.n_areas * p.max_ticks
     return int(min(max(1024, 1.5 * expected + 64), 5_000_000))
+
+
+def trace_changes_bound(p: Params) -> int:
+    """The most robot state changes a run can have: a robot's cycle of four changes lasts
+    at least 2 * travel_ticks + 2 ticks (every stay and visit at least a tick), and a
+    skipping robot (skip_margin > 0) may change state, staying in the nest, every tick."""
+    N, T = p.n_robots, p.max_ticks
+    if p.skip_margin > 0:
+        return N * T
+    return 4 * N * (T // (2 * p.travel_ticks + 2) + 1)
+
+
+def trace_rows_bound(p: Params) -> int:
+    """Rows a run's trace may hold: every state change it can have, the world's events
+    (their mean plus six standard deviations of a Poisson count) and a loss per robot."""
+    events = _top_rate(p) * p.n_areas * p.max_ticks
+    return trace_changes_bound(p) + int(events + 6 * math.sqrt(events) + 64) + p.n_robots
+
+
+def trace_capacity_guess(p: Params) -> int:
+    """State changes a run's trace buffer holds at first; a repetition with more is rerun
+    with room (most runs have far fewer changes than the bound: visits last longer than
+    a tick)."""
+    bound = trace_changes_bound(p)
+    return int(min(bound, 4096 + bound // 8))

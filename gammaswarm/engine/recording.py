@@ -1,4 +1,5 @@
-"""Timeseries rows and the termination test, read off the per-opinion counts."""
+"""Timeseries rows and the termination test, read off the per-opinion counts; the events
+and trace logs."""
 
 from .. import codes
 from .jit import cold
@@ -45,3 +46,19 @@ def log_event(st, out, r, k, tick):
         out.e_area[r, e] = k
         out.e_watch[r, e] = st.n_meas[r, k]
     out.e_len[r] = e + 1
+
+
+@cold
+def log_change(st, out, r, i, t, phase):
+    """Append robot i's state change at tick t to the trace: its new phase, the area it
+    travels to, measures or returns from (-1 when the new phase is nesting), and its
+    opinion after the change. Past the buffer only the count grows (a repetition whose
+    count exceeds the buffer is rerun with room)."""
+    n = out.tr_len[r]
+    if n < out.tr.shape[1]:
+        out.tr[r, n, 0] = t
+        out.tr[r, n, 1] = i
+        out.tr[r, n, 2] = phase
+        out.tr[r, n, 3] = codes.NO_AREA if phase == codes.NESTING else st.target[r, i]
+        out.tr[r, n, 4] = st.opinion[r, i]
+    out.tr_len[r] = n + 1

@@ -75,7 +75,7 @@ def run_task(inp: TaskInput) -> TaskOutput:
     t = inp.task
     res = simulate(inp.params, reps=t.reps, seed=inp.seed, point=t.point, first_rep=t.first_rep,
                    samples="samples" in inp.record, robots="robots" in inp.record,
-                   events="events" in inp.record, engine=inp.engine)
+                   events="events" in inp.record, trace="trace" in inp.record, engine=inp.engine)
     tables = {"runs": conform_table(res.runs, inp.max_areas)}
     for name in inp.record:
         tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
@@ -351,7 +351,7 @@ def memory_plan(spec: SweepSpec, workers: int, scheduler: str | None = None,
     point = spec.points[spec.rep_peak_point]
     return worker_share(point.params, min(spec.block, spec.reps), workers,
                         samples="samples" in spec.record, robots="robots" in spec.record,
-                        events="events" in spec.record, what=f"{spec.source}: design point {point.index} ({point.label}): one repetition")
+                        events="events" in spec.record, trace="trace" in spec.record, what=f"{spec.source}: design point {point.index} ({point.label}): one repetition")
 
 
 # --- the sweep ----------------------------------------------------------------------

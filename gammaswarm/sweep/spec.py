@@ -270,6 +270,11 @@ def _validate_points(spec: SweepSpec) -> dict:
     design = spec.points
     samples, robots, events = ("samples" in spec.record, "robots" in spec.record,
                                "events" in spec.record)
+    trace = "trace" in spec.record
+    if trace and spec.engine != "fast":
+        raise ConfigError("record = [\"trace\"] needs engine = \"fast\" (the reference twin does not trace)")
+    if trace:
+        from ..memory import check_trace
     head = json.dumps({"engine": spec.engine, "format": FORMAT}, sort_keys=True, separators=(",", ":"))
     tail = json.dumps({"record": sorted(spec.record), "reps": spec.reps, "seed": spec.seed},
                       sort_keys=True, separators=(",", ":"))
@@ -284,10 +289,12 @@ def _validate_points(spec: SweepSpec) -> dict:
         overrides = design.overrides(index)
         try:
             params = make_params(design.fixed | overrides)
-            signature = _signature(params, samples, robots, events)
+            signature = _signature(params, samples, robots, events, trace)
             if signature not in seen:
                 if spec.engine == "fast":
                     kernel_params(params, rec_samples=samples, rec_events=events)  # 63-bit timer keys
+                if trace:
+                    check_trace(params)
                 seen.add(signature)
             if spec.engine == "fast":
                 loops.add(loop_key(params))
@@ -298,7 +305,8 @@ def _validate_points(spec: SweepSpec) -> dict:
         digest.update(((b"," if index else b"")
                        + json.dumps(values, sort_keys=True, separators=(",", ":")).encode()))
         max_areas = max(max_areas, params.n_areas)
-        m = rep_memory(params, samples=samples, robots=robots, events=events, signature=signature)
+        m = rep_memory(params, samples=samples, robots=robots, events=events, trace=trace,
+                       signature=signature)
         if m.peak > peak:
             peak, peak_point = m.peak, index
         tables = max(tables, m.tables)
