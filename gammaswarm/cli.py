@@ -10,10 +10,11 @@ from typing import List, Optional
 
 import typer
 
-from .clitools import (OneLineErrors, compile_note, fail, install_signal_handlers, integer,
+from .clitools import (OneLineErrors, collect_overrides, compile_note, fail, install_signal_handlers, integer,
+                       run_overrides,
                        interrupt_exit_code, interrupt_verb, out_path, user_errors)
 from .errors import OutputError
-from .params import parameter_help, parse_assignment, ALGORITHM_NAMES, ENVIRONMENTS
+from .params import parameter_help, ALGORITHM_NAMES, ENVIRONMENTS
 
 __all__ = ["app", "main", "fail", "user_errors"]
 
@@ -48,14 +49,6 @@ def _literal(text: str) -> str:
     backslash before every opening bracket (and doubled backslashes before one). Done
     here rather than with rich.markup.escape, so that defining the command imports no rich."""
     return re.sub(r"(\\*)\[", lambda m: m.group(1) * 2 + "\\[", text)
-
-
-def collect_overrides(sets: Optional[List[str]]) -> dict:
-    out = {}
-    for item in sets or []:
-        key, value = parse_assignment(item)
-        out[key] = value
-    return out
 
 
 @app.command(epilog=_params_epilog())
@@ -112,17 +105,6 @@ def run(
     print_run_summary(res, out=out_dir, quiet=quiet)
 
 
-def run_overrides(*, algorithm=None, env=None, preset=None, termination=None, max_ticks=None,
-                  sets=None) -> dict:
-    """The parameters ``gammaswarm run`` sets: only the options the user gave (so a preset
-    or an algorithm can set termination or max_ticks), then every ``--set``."""
-    typed = {"algorithm": algorithm, "env": env, "preset": preset, "termination": termination,
-             "max_ticks": max_ticks}
-    overrides = {k: v for k, v in typed.items() if v is not None}
-    overrides.update(collect_overrides(sets))
-    return overrides
-
-
 RUN_BLOCK = 64
 
 
@@ -163,6 +145,7 @@ def _register_subcommands() -> None:
     ``cli`` module is light (typer and the parameter metadata): a command imports the
     engine, pandas or matplotlib inside its body, so ``--help`` and ``--version`` load none
     of them (tests/test_imports.py checks)."""
+    from .animate import cli as animate_cli
     from .report import cli as report_cli
     from .sensitivity import cli as sensitivity_cli
     from .sweep import cli as sweep_cli
@@ -170,3 +153,4 @@ def _register_subcommands() -> None:
     sweep_cli.register(app)
     report_cli.register(app)
     sensitivity_cli.register(app)
+    animate_cli.register(app)

@@ -23,7 +23,7 @@ from typer.core import TyperGroup
 
 from .errors import ConfigError, OutputError
 
-__all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "interrupt_verb", "install_signal_handlers",
+__all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "interrupt_verb", "install_signal_handlers", "collect_overrides", "run_overrides",
            "exit_interrupted",
            "OneLineErrors", "integer", "whole_number", "make_console", "one_line", "out_path"]
 
@@ -211,6 +211,28 @@ def integer(lo: int | None = None) -> Callable[[str], int]:
         return whole_number(value, lo)
     parse.__name__ = "integer"
     return parse
+
+
+def collect_overrides(sets) -> dict:
+    """``--set key=value`` items as a dict of parameters (values parsed as TOML)."""
+    from .params import parse_assignment
+
+    out = {}
+    for item in sets or []:
+        key, value = parse_assignment(item)
+        out[key] = value
+    return out
+
+
+def run_overrides(*, algorithm=None, env=None, preset=None, termination=None, max_ticks=None,
+                  sets=None) -> dict:
+    """The parameters ``gammaswarm run`` (and ``animate``) sets: only the options the user
+    gave (so a preset or an algorithm can set termination or max_ticks), then every ``--set``."""
+    typed = {"algorithm": algorithm, "env": env, "preset": preset, "termination": termination,
+             "max_ticks": max_ticks}
+    overrides = {k: v for k, v in typed.items() if v is not None}
+    overrides.update(collect_overrides(sets))
+    return overrides
 
 
 def out_path(value: str | None, option: str = "--out"):

@@ -135,7 +135,7 @@ def _loaded_by(*args: str, watch: tuple[str, ...]) -> tuple[list[str], str]:
 
 
 @pytest.mark.parametrize("args", [["--version"], ["--help"], ["run", "--help"], ["sweep", "--help"],
-                                  ["report", "--help"], ["sensitivity", "--help"]])
+                                  ["report", "--help"], ["sensitivity", "--help"], ["animate", "--help"]])
 def test_help_and_version_load_no_engine_and_no_tables(args):
     loaded, output = _loaded_by(*args, watch=NOT_FOR_HELP)
     assert loaded == [], output
@@ -145,7 +145,7 @@ def test_help_and_version_load_no_engine_and_no_tables(args):
 
 def test_help_lists_every_command():
     _, output = _loaded_by("--help", watch=())
-    for command in ("run", "sweep", "report", "sensitivity"):
+    for command in ("run", "sweep", "report", "sensitivity", "animate"):
         assert f" {command} " in output, output
 
 
