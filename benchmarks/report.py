@@ -261,6 +261,16 @@ def evaluate_targets(results: dict) -> list[dict]:
              else (_why_not(rv) if not _ok(rv) else "quick mode compiles nothing cold"))
     row("first_run_30", "first run incl. compilation (fresh cache), beside the base revision's",
         "< 30 s", cold, 30.0, "max", facts, _s(cold) if cold is not None else None)
+
+    # 10. calibration against a sweep of the same runs (issue 26)
+    cb = M.get("calibrate")
+    facts = (f"{cb['sets']} sets x {cb['reps']} reps ({cb['runs']:,} runs), {cb['generations']} ABC-SMC "
+             f"generations: calibrate {_s(cb['calibrate_s'])}, sweep of the same sets {_s(cb['sweep_s'])}; "
+             f"the method's own time {_s(cb['method_overhead_s'])} (draws, weights, outputs, figures)"
+             if _ok(cb) else _why_not(cb))
+    row("calibrate_overhead", "`gammaswarm calibrate` (ABC-SMC) / a sweep of the same runs", "<= 1.3x",
+        cb["ratio"] if _ok(cb) else None, 1.3, "max", facts, f"{cb['ratio']:.3g}x" if _ok(cb) else None,
+        judged=_ok(cb) and cb["sets"] == 400 and cb["reps"] == 32)
     return rows
 
 
@@ -320,8 +330,27 @@ def render_markdown(results: dict, png_name: str | None) -> str:
     out += _section_compile(M.get("compile"))
     out += _section_baselines(M.get("baselines"), M.get("batch"))
     out += _section_revisions(M.get("revisions"))
+    out += _section_calibrate(M.get("calibrate"))
     out += _section_method(results)
     return "\n".join(out).rstrip() + "\n"
+
+
+def _section_calibrate(cb) -> list[str]:
+    out = ["## Calibration (`calibrate`)", ""]
+    if not _ok(cb):
+        return out + [f"Not measured: {_why_not(cb)}.", ""]
+    out.append("`gammaswarm calibrate` (ABC-SMC over `obs_factor` and `prior_b`, dmmd, preset paper, easy, "
+               "consensus) and then `gammaswarm sweep` of the very parameter sets it simulated, with the same "
+               "repetitions and only the runs table; both subprocesses on every core, fresh directories. "
+               "The method's own time is the calibration's wall time outside its simulation batches "
+               "(`manifest.json`): proposals, weights, the cache, the outputs and the figures.")
+    out.append("")
+    out.append(_table(["sets", "reps", "runs", "generations", "calibrate", "sweep", "ratio",
+                       "simulation batches", "method's own time"],
+                      [[cb["sets"], cb["reps"], cb["runs"], cb["generations"], _s(cb["calibrate_s"]),
+                        _s(cb["sweep_s"]), f"{cb['ratio']:.3g}x", _s(cb["simulation_s"]),
+                        _s(cb["method_overhead_s"])]]))
+    return out + [""]
 
 
 def _section_revisions(rv) -> list[str]:

@@ -29,7 +29,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 from gammaswarm.params import ALGORITHM_NAMES as ALGORITHMS  # noqa: E402  (every registered one)
-MEASUREMENTS = ("batch", "quantile", "paper", "scaling", "compile", "baselines", "revisions")
+MEASUREMENTS = ("batch", "quantile", "paper", "scaling", "compile", "baselines", "revisions", "calibrate")
 
 # SPEC.md section 6 anchors (seconds per 10^7 ticks), shown beside our own baselines.
 SPEC_ANCHORS = {"numpy_s_per_1e7_ticks_64x50": 600.0, "python_s_per_1e7_tick_run": 60.0}
@@ -64,6 +64,8 @@ SIZES: dict[str, dict[str, Any]] = {
         # before/after against benchmarks/revisions.BASE_REVISION, alternating processes
         "revisions": {"with_base": True, "rounds": 3, "reps": 64, "ticks": 10**7, "repeats": 3,
                       "timeout_s": 900},
+        # issue 26: ABC-SMC, 2 generations of 200 sets x 32 reps, against a sweep of the same sets
+        "calibrate": {"population": 100, "acceptance": 0.5, "budget": 400, "reps": 32, "timeout_s": 1800},
     },
     "quick": {
         "batch": {"reps": 2, "ticks": 10**4, "repeats": 2, "budget_s": 5},
@@ -84,6 +86,7 @@ SIZES: dict[str, dict[str, Any]] = {
         # quick: this tree only (a base tree would compile from scratch)
         "revisions": {"with_base": False, "rounds": 1, "reps": 2, "ticks": 10**4, "repeats": 1,
                       "timeout_s": 300},
+        "calibrate": {"population": 4, "acceptance": 0.5, "budget": 16, "reps": 2, "timeout_s": 300},
     },
 }
 
@@ -386,6 +389,88 @@ def measure_compile(cfg: Config) -> dict:
             "cache_files": pairs[-1]["cold"]["cache_files"] if (pairs and fresh) else None}
 
 
+CALIBRATE_SPEC = """method = "abc"
+reps = {reps}
+seed = 1
+budget = {budget}
+population = {population}
+acceptance = {acceptance}
+[base]
+preset = "paper"
+algorithm = "dmmd"
+env = "easy"
+termination = "consensus"
+[parameters.obs_factor]
+low = 1.0
+high = 4.0
+log = true
+[parameters.prior_b]
+low = 1000.0
+high = 16000.0
+log = true
+[[targets]]
+statistic = "mean"
+column = "end_tick"
+value = 1.9e6
+sd = 1.0e5
+"""
+
+
+def measure_calibrate(cfg: Config) -> dict:
+    """Issue 26: ``gammaswarm calibrate`` (ABC-SMC over obs_factor and prior_b, dmmd, paper
+    preset, easy) against ``gammaswarm sweep`` of the very parameter sets it simulated,
+    same repetitions, runs table only; both subprocesses on all cores, fresh directories.
+    The method's own overhead is the calibration's wall time outside the simulations
+    (its manifest's timing), and the ratio of the two commands' wall times."""
+    import pandas as pd
+
+    s = cfg.sizes["calibrate"]
+    tmp = Path(tempfile.mkdtemp(prefix="gs-bench-calibrate-"))
+    try:
+        spec = tmp / "calibrate.toml"
+        spec.write_text(CALIBRATE_SPEC.format(**{k: s[k] for k in ("reps", "budget", "population",
+                                                                     "acceptance")}))
+        cmd = lambda *a: [sys.executable, "-c", "from gammaswarm.cli import main; main()", *a]
+        cfg.log("  calibrate: warm-up (a tiny calibration: compiles or loads the loop)")
+        tiny = tmp / "tiny.toml"
+        tiny.write_text(CALIBRATE_SPEC.format(reps=2, budget=4, population=2, acceptance=0.5))
+        warm = run_tracked(cmd("calibrate", str(tiny), "--out", str(tmp / "tiny"), "--quiet"),
+                           timeout=s["timeout_s"], cwd=REPO)
+        cfg.log("  calibrate: the calibration")
+        out = tmp / "cal"
+        r = run_tracked(cmd("calibrate", str(spec), "--out", str(out), "--quiet"), timeout=s["timeout_s"],
+                        cwd=REPO)
+        if r["returncode"] != 0:
+            return {"status": "failed", "reason": f"calibrate exited {r['returncode']}",
+                    "stderr_tail": r["stderr"][-2000:]}
+        manifest = json.loads((out / "manifest.json").read_text())
+        history = pd.read_parquet(out / "history.parquet")
+        lines = [f"reps = {s['reps']}", "seed = 1", "record = []", "",
+                 "[base]", 'preset = "paper"', 'algorithm = "dmmd"', 'env = "easy"',
+                 'termination = "consensus"']
+        for _, row in history.iterrows():
+            lines += ["", "[[points]]", f"obs_factor = {float(row['obs_factor'])!r}",
+                      f"prior_b = {float(row['prior_b'])!r}"]
+        sweep = tmp / "same_runs.toml"
+        sweep.write_text("\n".join(lines) + "\n")
+        cfg.log(f"  calibrate: a sweep of the same {len(history)} sets")
+        rs = run_tracked(_sweep_cmd(str(sweep), "--out", str(tmp / "sweep"), "--quiet"),
+                         timeout=s["timeout_s"], cwd=REPO)
+        if rs["returncode"] != 0:
+            return {"status": "failed", "reason": f"sweep exited {rs['returncode']}",
+                    "stderr_tail": rs["stderr"][-2000:]}
+        timing = manifest["timing"]
+        return {"status": "ok", "sets": int(len(history)), "reps": s["reps"],
+                "runs": int(len(history)) * s["reps"], "population": s["population"],
+                "generations": s["budget"] // round(s["population"] / s["acceptance"]),
+                "calibrate_s": r["wall_s"], "sweep_s": rs["wall_s"], "ratio": r["wall_s"] / rs["wall_s"],
+                "calibrate_inside_s": timing["wall_s"], "simulation_s": timing["simulation_s"],
+                "method_overhead_s": timing["wall_s"] - timing["simulation_s"],
+                "warmup_s": warm["wall_s"], "cpu_count": os.cpu_count()}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _sweep_cmd(*args: str) -> list[str]:
     return [sys.executable, "-c", "from gammaswarm.cli import main; main()", "sweep", *args]
 
@@ -671,7 +756,7 @@ def run_suite(cfg: Config, previous: dict | None = None) -> dict:
 
     funcs = {"batch": measure_batch, "quantile": measure_quantile, "paper": measure_paper,
              "scaling": measure_scaling, "compile": measure_compile, "baselines": measure_baselines,
-             "revisions": lambda c: measure_revisions(c, REPO)}
+             "revisions": lambda c: measure_revisions(c, REPO), "calibrate": measure_calibrate}
     needs_engine = {"batch", "quantile", "scaling"}
     t_all = time.perf_counter()
     for name in MEASUREMENTS:

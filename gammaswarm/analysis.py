@@ -40,6 +40,7 @@ __all__ = [
     "interarrival_fits", "WeibullFit", "rate_label", "rates_of", "setting_label", "algorithm_order",
     "paired_difference", "time_to_redecide", "TABLES", "sensitivity", "PairedDifference",
     "paired_runs", "exposure_column", "scenario_labels", "scorecard", "SCORECARD_METRICS",
+    "Calibration", "calibration",
 ]
 
 # functions of `rates` (correct_area is not: with rate_changes it depends on when a run ended)
@@ -627,6 +628,61 @@ def sensitivity(path: str | Path, *, outputs: Sequence[str] | None = None, boots
     from .sensitivity.analyze import analyze
 
     return analyze(path, outputs=outputs, bootstrap=bootstrap, conf_level=conf_level)
+
+
+@dataclass
+class Calibration:
+    """A calibration written by ``gammaswarm calibrate FILE --out DIR`` (docs/calibration.md):
+    ``samples`` (abc: the weighted posterior population; optimize: every trial, weight 1
+    at the best), ``history`` (every evaluated parameter set, its generation or round,
+    distance and simulated target values), ``summary`` (summary.json as a dict),
+    ``spec_text`` (the calibration file as run) and ``path``."""
+
+    path: Path
+    samples: pd.DataFrame
+    history: pd.DataFrame
+    summary: dict
+    spec_text: str
+
+    @property
+    def parameters(self) -> list[str]:
+        return list(self.summary["parameters"])
+
+    @property
+    def best(self) -> dict:
+        """The evaluated parameter set closest to the targets."""
+        return dict(self.summary["best"]["values"])
+
+    def targets(self) -> pd.DataFrame:
+        """One row per target: observed, sd, simulated at the best point and across the
+        posterior (median, q05, q95)."""
+        return pd.DataFrame(self.summary["targets"]).set_index("name")
+
+    def posterior_mean(self) -> pd.Series:
+        """Weighted means of the numeric parameters over ``samples``."""
+        w = self.samples["weight"].to_numpy(dtype=float)
+        out = {}
+        for name in self.parameters:
+            col = self.samples[name]
+            if pd.api.types.is_numeric_dtype(col.dtype) and not pd.api.types.is_bool_dtype(col.dtype):
+                out[name] = float(np.sum(w * col.to_numpy(dtype=float)) / w.sum())
+        return pd.Series(out)
+
+
+def calibration(path: str | Path) -> Calibration:
+    """Read a calibration's outputs back (``DIR/samples.parquet``, ``history.parquet``,
+    ``summary.json``, ``calibration.toml``); a directory without them is a DatasetError."""
+    path = Path(path)
+    try:
+        summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+        samples = pd.read_parquet(path / "samples.parquet")
+        history = pd.read_parquet(path / "history.parquet")
+        spec_text = (path / "calibration.toml").read_text(encoding="utf-8")
+    except FileNotFoundError as e:
+        raise DatasetError(f"{path} holds no finished calibration ({Path(e.filename).name} is missing)") from None
+    except (OSError, ValueError) as e:
+        raise DatasetError(f"cannot read the calibration in {path}: {str(e).splitlines()[0]}") from None
+    return Calibration(path=path, samples=samples, history=history, summary=summary, spec_text=spec_text)
 
 
 # --- paired comparisons ------------------------------------------------------------------

@@ -146,6 +146,7 @@ def _register_subcommands() -> None:
     engine, pandas or matplotlib inside its body, so ``--help`` and ``--version`` load none
     of them (tests/test_imports.py checks)."""
     from .animate import cli as animate_cli
+    from .calibrate import cli as calibrate_cli
     from .report import cli as report_cli
     from .sensitivity import cli as sensitivity_cli
     from .sweep import cli as sweep_cli
@@ -154,3 +155,4 @@ def _register_subcommands() -> None:
     report_cli.register(app)
     sensitivity_cli.register(app)
     animate_cli.register(app)
+    calibrate_cli.register(app)
