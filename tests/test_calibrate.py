@@ -288,6 +288,19 @@ def test_resume_after_kill(tmp_path):
     assert_same_outputs(whole, killed)
 
 
+def test_dask_scheduler_gives_the_same_outputs(tmp_path):
+    """--scheduler local (a LocalCluster; this process writes the cache) gives the files
+    of a single worker."""
+    text = ABC.replace("budget = 24", "budget = 12")
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    a, b = tmp_path / "local", tmp_path / "dask"
+    assert run_cli(path, a, "--workers", "1").exit_code == 0
+    r = run_cli(path, b, "--scheduler", "local", "--workers", "1")
+    assert r.exit_code == 0, r.output
+    assert_same_outputs(a, b)
+
+
 @needs_optuna
 def test_optimize_finds_a_close_point_and_is_reproducible(tmp_path):
     text = ABC.replace('method = "abc"', 'method = "optimize"').replace(
