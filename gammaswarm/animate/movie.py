@@ -117,7 +117,8 @@ class _MaxTicks:
 
 
 def _title(row) -> str:
-    return (f"{row['algorithm']}, {row['env']}, {int(row['n_robots'])} robots, seed {int(row['seed'])}, "
+    return (f"{row['algorithm']}, {row['env']}, preset {row['preset']}, {int(row['n_robots'])} robots, "
+            f"seed {int(row['seed'])}, "
             f"run {row['run_id']} ({row['reason']} at tick {int(row['end_tick']):,})")
 
 
