@@ -48,6 +48,7 @@ def test_tutorial_runs_top_to_bottom(tmp_path):
     assert errors == []
     out = tmp_path / "tutorial-output"
     for name in ("one/runs", "sweep/runs", "sweep/manifest.json", "fig3a.png", "sensitivity/sensitivity",
+                 "calibration/summary.json",
                  "run.gif"):
         assert (out / name).exists(), name
     # the figure and the movie are shown in the notebook
