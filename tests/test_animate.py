@@ -131,7 +131,7 @@ def test_dataset_run_makes_the_same_movie(tmp_path):
 def test_three_areas_are_placed_around_the_nest(tmp_path):
     geo = movie.arena(3)
     ang = np.degrees(np.arctan2(geo.centre[:, 1], geo.centre[:, 0]))
-    assert ang[0] == pytest.approx(180) and np.allclose(np.hypot(*geo.centre.T), 3.6)
+    assert ang[0] == pytest.approx(180) and np.allclose(np.hypot(*geo.centre.T), 3.3)
     out = tmp_path / "k3.gif"
     r = animate("--max-ticks", "3000", "--termination", "none", *SETS, "--set", "rates=[0.02,0.01,0.03]",
                 "--out", str(out), "--duration", "1", "--quiet")

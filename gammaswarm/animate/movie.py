@@ -235,7 +235,7 @@ def arena(K: int) -> Arena:
         xlim, ylim = (-4.9, 4.9), (-2.35, 3.0)
     else:
         ang = math.pi - 2 * math.pi * np.arange(K) / K
-        ring = 3.6
+        ring = 3.3
         centre = ring * np.stack([np.cos(ang), np.sin(ang)], axis=1)
         half = np.full((K, 2), 0.85)
         xlim, ylim = (-4.7, 4.7), (-4.7, 5.3)
@@ -354,7 +354,10 @@ def render(movie: Movie, out: str | os.PathLike, *, fps: float = 15.0, ticks_per
     x0, x1 = geo.xlim[0] + 0.05, geo.xlim[1] - 0.05
     y0, y1 = geo.ylim[0] + 0.05, (geo.ylim[1] - 0.45)
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="white", edgecolor="0.35", lw=1.2))
-    ax.text(0, y0 + 0.15, "transition zone", ha="center", va="bottom", fontsize=7, color="0.45")
+    if K == 2:
+        ax.text(0, y0 + 0.15, "transition zone", ha="center", va="bottom", fontsize=7, color="0.45")
+    else:  # an area sits at the bottom
+        ax.text(x0 + 0.12, y0 + 0.12, "transition zone", ha="left", va="bottom", fontsize=7, color="0.45")
     flashes = []
     for k in range(K):
         c, h = geo.centre[k], geo.half[k]
@@ -369,8 +372,8 @@ def render(movie: Movie, out: str | os.PathLike, *, fps: float = 15.0, ticks_per
                 color=colours[k])
     for k in range(K):  # the ways
         a, b = geo.door_nest[k], geo.door_area[k]
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="0.85", lw=6, solid_capstyle="round", zorder=0.5)
-    ax.add_patch(Circle((0, 0), NEST_R, facecolor="#cdeccd", edgecolor="forestgreen", lw=1.5, zorder=1))
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="0.85", lw=6, solid_capstyle="butt", zorder=1.05)
+    ax.add_patch(Circle((0, 0), NEST_R, facecolor="#cdeccd", edgecolor="forestgreen", lw=1.5, zorder=1.2))
     ax.text(0, -NEST_R - 0.08, "nest", ha="center", va="top", fontsize=7.5, color="forestgreen")
     dots = ax.scatter(nest_xy[:, 0], nest_xy[:, 1], s=max(6.0, min(36.0, 2400.0 / max(N, 1))),
                       c=[palette[K]] * N, edgecolors="black", linewidths=0.4, zorder=3)
