@@ -377,9 +377,17 @@ def render(movie: Movie, out: str | os.PathLike, *, fps: float = 15.0, ticks_per
     ax.text(0, -NEST_R - 0.08, "nest", ha="center", va="top", fontsize=7.5, color="forestgreen")
     dots = ax.scatter(nest_xy[:, 0], nest_xy[:, 1], s=max(6.0, min(36.0, 2400.0 / max(N, 1))),
                       c=[palette[K]] * N, edgecolors="black", linewidths=0.4, zorder=3)
-    clock = ax.text(geo.xlim[0] + 0.1, geo.ylim[1] - 0.05, "", ha="left", va="top", fontsize=9,
-                    family="monospace")
-    counts = ax.text(geo.xlim[1] - 0.1, geo.ylim[1] - 0.05, "", ha="right", va="top", fontsize=7.5)
+    # the labels are background; each frame draws only the numbers (text is the costly part)
+    top = geo.ylim[1] - 0.05
+    ax.text(geo.xlim[0] + 0.1, top, "tick", ha="left", va="top", fontsize=9, family="monospace")
+    clock = ax.text(geo.xlim[0] + 0.75, top, "", ha="left", va="top", fontsize=9, family="monospace")
+    phases_shown = (NESTING, LEAVING, MEASURING, RETURNING, LOST)
+    span = geo.xlim[1] - geo.xlim[0]
+    counts = []
+    for j, p in enumerate(phases_shown):
+        x = geo.xlim[0] + span * (0.36 + 0.13 * j)
+        ax.text(x, top, TRACE_PHASES[p], ha="right", va="top", fontsize=7.5)
+        counts.append(ax.text(x + 0.08, top, "", ha="left", va="top", fontsize=7.5))
 
     strip = fig.add_subplot(gs[1])
     strip.set_xlim(0, max(int(ticks[-1]), 1))
@@ -396,7 +404,6 @@ def render(movie: Movie, out: str | os.PathLike, *, fps: float = 15.0, ticks_per
     strip.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=6.5, frameon=False) \
         if K > 4 else strip.legend(loc="upper right", fontsize=6.5, ncol=K + 1, frameon=False)
     cursor = strip.axvline(0, color="0.3", lw=0.8)
-    phases_shown = (NESTING, LEAVING, MEASURING, RETURNING)
 
     def draw(f: int) -> None:
         t = int(ticks[f])
@@ -405,15 +412,15 @@ def render(movie: Movie, out: str | os.PathLike, *, fps: float = 15.0, ticks_per
         dots.set_facecolors(palette[np.where(op >= 0, op, K)])
         for k in range(K):
             flashes[k].set_alpha(0.6 * flash[f, k])
-        clock.set_text(f"tick {t:>12,}")
+        clock.set_text(f"{t:,}")
         ph = states["phase"][f]
-        counts.set_text("  ".join(f"{TRACE_PHASES[p]} {int((ph == p).sum())}" for p in phases_shown)
-                        + (f"  lost {int((ph == LOST).sum())}" if (ph == LOST).any() else ""))
+        for p, text in zip(phases_shown, counts):
+            text.set_text(str(int((ph == p).sum())))
         for k in range(K + 1):
             lines[k].set_data(ticks[:f + 1], frac[:f + 1, k])
         cursor.set_xdata([t, t])
 
-    dynamic = [*flashes, dots, clock, counts, *lines, cursor]
+    dynamic = [*flashes, dots, clock, *counts, *lines, cursor]
     for artist in dynamic:  # drawn each frame over the background (below), not with it
         artist.set_animated(True)
 
