@@ -33,9 +33,23 @@ import numpy as np
 from scipy.special import gammaincinv
 
 from gammaswarm.algorithms import get_algorithm
-from gammaswarm.params import Params
+from gammaswarm.params import LAYERS, PARAMETERS, Params
 
-__all__ = ["BaselineStats", "run_numpy", "run_python", "NEST", "LEAVE", "MEAS", "RET"]
+__all__ = ["BaselineStats", "run_numpy", "run_python", "NEST", "LEAVE", "MEAS", "RET",
+           "IMPLEMENTS", "REFUSES"]
+
+#: the parameters both baselines implement (``algorithm``: the DMMD algorithms only)
+IMPLEMENTS = frozenset({
+    "algorithm", "rates", "n_robots", "init_wait_max", "travel_ticks", "prior_a", "prior_b",
+    "estimator", "ci_window", "ci_level", "c_diss", "diss_offset", "t_diss_max", "time_scale",
+    "diss_width", "message_loss", "warmup_samples", "vote_adopt", "obs_factor", "share_weight",
+    "termination", "max_ticks", "record_every",
+})
+#: the parameters they refuse unless at their defaults (a follower: unless it follows):
+#: every other one (the hazard worlds, the robots at risk and the proposed rules, the
+#: readings they do not implement, the baseline controller's; and a new parameter until
+#: it is implemented here), so a benchmark never silently ignores a setting
+REFUSES = frozenset(PARAMETERS) - IMPLEMENTS - set(LAYERS)
 
 NEST, LEAVE, MEAS, RET = 0, 1, 2, 3
 NOT_HEARD = -2          # heard-matrix code: no overlap with that robot during this stay
@@ -73,12 +87,15 @@ class BaselineStats:
 
 def _check(params: Params) -> None:
     # the algorithm registry, not its names (a registered variant is a controller, a sharing
-    # flag and parameter defaults); the rules of "Robots at risk" are not implemented here
+    # flag and parameter defaults)
     if get_algorithm(params.algorithm).controller != "dmmd":
         raise ValueError("the per-tick baselines implement the DMMD algorithms only")
-    if (params.damage_prob, params.failure_rate, params.share_rule, params.target_rule,
-            params.skip_margin) != (0.0, 0.0, "mean", "vote", 0.0):
-        raise ValueError("the per-tick baselines implement the paper's rules only")
+    for name in sorted(REFUSES):
+        meta = PARAMETERS[name].metadata
+        value = getattr(params, name)
+        off = getattr(params, meta["follows"]) if meta["follows"] else PARAMETERS[name].default
+        if value != off:
+            raise ValueError(f"the per-tick baselines do not implement {name} = {value!r}")
     if params.termination not in TERMINATIONS:
         raise ValueError(f"unknown termination {params.termination!r}")
 
@@ -113,6 +130,7 @@ def run_numpy(params: Params, reps: int = 64, ticks: int = 20_000, seed: int = 0
     masks), the naive way, to show what that costs."""
     p = params
     _check(p)
+    ticks = min(int(ticks), p.max_ticks)
     R, N, K = int(reps), p.n_robots, p.n_areas
     W = p.ci_window
     rng = np.random.default_rng(seed)
@@ -397,6 +415,7 @@ def run_python(params: Params, ticks: int = 10_000, seed: int = 0, reps: int = 1
     objects, for ``ticks`` ticks (or until termination)."""
     p = params
     _check(p)
+    ticks = min(int(ticks), p.max_ticks)
     N, K, W = p.n_robots, p.n_areas, p.ci_window
     q_lo, q_hi = (1 + p.ci_level) / 2, (1 - p.ci_level) / 2
     sharing = get_algorithm(p.algorithm).sharing

@@ -72,6 +72,6 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
                      samples=samples, robots=robots, events=events, **extra)
     meta = {"engine": engine, "wall_s": time.perf_counter() - t0}
-    if all(hasattr(r, "n_changes") for r in recs):
+    if all(r.n_changes is not None for r in recs):
         meta["state_changes"] = int(sum(r.n_changes for r in recs))
     return build_result(p, recs, point=point, seed=seed, first_rep=first_rep, meta=meta)

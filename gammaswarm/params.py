@@ -65,18 +65,40 @@ PRESETS: dict[str, dict[str, Any]] = {
 #: (a JSON column).
 SHAPES = ("scalar", "per_area", "schedule")
 
+#: the kinds of loop switch (``loop`` metadata; engine/specialise.py). The engine compiles
+#: one run loop per controller and per on/off state of each other group: a group whose
+#: parameters are all at their ``off`` values is folded into the loop as constants (its
+#: code pruned away); a group with any parameter on stays runtime values. In this order.
+LOOPS = {
+    "controller": "the algorithm's controller: always folded",
+    "rules": "the proposed decision rules on top of DMMD: large code, often all off",
+    "extensions": "the hazard-world and robots-at-risk extensions: likewise",
+}
+
+#: parameters that only select layers of other parameters' values (make_params): no
+#: implementation reads them
+LAYERS = ("env", "preset")
+
 
 def _p(default: Any, help: str, shape: str = "scalar", choices: tuple[str, ...] = (), lo=None,
        lo_open: bool = False, hi=None, hi_open: bool = False, column: str | None = None,
-       follows: str | None = None, codes: dict[str, int] | None = None) -> Any:
+       follows: str | None = None, codes: dict[str, int] | None = None, loop: str | None = None,
+       off: Any = None) -> Any:
     """A parameter field. ``follows``: the name of another parameter whose value this one
     takes when it is not set explicitly (by a preset, an algorithm or the user).
     ``codes``: a name -> code map of gammaswarm/codes.py; the names are the choices, and
-    the kernel gets the code (engine/layout.py)."""
+    the kernel gets the code (engine/layout.py).
+    ``loop``: the parameter is a switch of the run loop, of that kind of :data:`LOOPS`, and
+    ``off`` is its value when it is off (None for a follower: off while it equals its
+    leader); the engine's specialisation groups and loop keys are made from these
+    (engine/layout.py). Off is the default: a default run is bit for bit the paper's."""
     if codes is not None:
         choices = tuple(codes)
+    if loop is not None and loop not in LOOPS:
+        raise ValueError(f"unknown loop {loop!r}")
     meta = {"help": help, "shape": shape, "choices": choices, "lo": lo, "lo_open": lo_open,
-            "hi": hi, "hi_open": hi_open, "column": column, "follows": follows, "codes": codes}
+            "hi": hi, "hi_open": hi_open, "column": column, "follows": follows, "codes": codes,
+            "loop": loop, "off": off}
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -93,7 +115,8 @@ class Params:
     """All parameters of one run. Units are ticks unless stated."""
 
     # --- what is simulated -------------------------------------------------------
-    algorithm: str = _p("dmmd", "decision algorithm", choices=ALGORITHM_NAMES)
+    algorithm: str = _p("dmmd", "decision algorithm", choices=ALGORITHM_NAMES, loop="controller",
+                        off="dmmd")
     env: str = _p("easy", "named environment setting `rates` (easy, difficult, custom)",
                   choices=("easy", "difficult", "custom"))
     preset: str = _p("literal", "reading of the paper: literal (SPEC.md as written), paper, text "
@@ -107,12 +130,13 @@ class Params:
     weibull_shape: float = _p(1.0, "Weibull shape beta of the gaps (hazard = weibull); mean gap 1/rate",
                               lo=0.01, hi=1000)
     rate_changes: tuple = _p((), "rows [tick, rate_0, ..]: from that tick the rates are the row's",
-                             shape="schedule")
+                             shape="schedule", loop="extensions", off=())
     detect_prob: float = _p(1.0, "probability that a measuring robot notices each real event",
-                            lo=0, lo_open=True, hi=1)
-    false_alarm_rate: float = _p(0.0, "spurious events per tick a measuring robot perceives", lo=0)
+                            lo=0, lo_open=True, hi=1, loop="extensions", off=1.0)
+    false_alarm_rate: float = _p(0.0, "spurious events per tick a measuring robot perceives", lo=0,
+                                 loop="extensions", off=0.0)
     forget: float = _p(0.0, "belief decay towards the prior before each new sample (extension)",
-                       lo=0, hi=1, hi_open=True)
+                       lo=0, hi=1, hi_open=True, loop="extensions", off=0.0)
     # --- controller --------------------------------------------------------------
     init_wait_max: int = _p(500, "first nest stay is uniform in [1, init_wait_max]", lo=1)
     travel_ticks: int = _p(100, "duration of Leaving and of Returning", lo=1)
@@ -121,13 +145,13 @@ class Params:
                         lo=0, lo_open=True)
     prior_b: float = _p(4000.0, "prior scale b (ticks)", lo=0, lo_open=True)
     estimator: str = _p("interarrival", "belief update: interarrival (paper) or exposure (a+=n, b+=t_obs)",
-                        codes=codes.ESTIMATORS)
+                        codes=codes.ESTIMATORS, loop="extensions", off="interarrival")
     ci_window: int = _p(10, "ring buffer of own samples (visits for exposure); 0 keeps all", lo=0)
     ci_level: float = _p(0.95, "level of the equal-tailed credible interval", lo=0, lo_open=True,
                          hi=1, hi_open=True)
     separation_level: float = _p(0.95, "level of the intervals of the opinion (separation) test; "
                                  "ci_level still sets t_obs and t_diss", lo=0, lo_open=True, hi=1,
-                                 hi_open=True, follows="ci_level")
+                                 hi_open=True, follows="ci_level", loop="extensions")
     # --- dissemination -----------------------------------------------------------
     c_diss: float = _p(500.0, "t_diss = min(c_diss / (w + diss_offset), t_diss_max)", lo=0, lo_open=True)
     diss_offset: float = _p(0.2, "offset added to the scaled CI width w", lo=0, lo_open=True)
@@ -137,7 +161,7 @@ class Params:
     diss_width: str = _p("max", "CI width used for t_diss: max over areas, or the opinion's area",
                          codes=codes.DISS_WIDTHS)
     message_loss: float = _p(0.0, "probability that a ballot or a shared belief is lost", lo=0, hi=1,
-                             hi_open=True)
+                             hi_open=True, loop="extensions", off=0.0)
     # --- choosing where to go ----------------------------------------------------
     warmup_samples: int = _p(8, "ignore votes until this many own samples in every area", lo=0)
     vote_adopt: bool = _p(False, "adopt the vote's winner as opinion (kept as adopt_rule says)")
@@ -149,14 +173,15 @@ class Params:
                              lo=0, hi=1)
     # --- robots at risk and the paper's proposed rules (docs/model.md, "Robots at risk") ---
     damage_prob: float = _p(0.0, "probability that a real hazard event destroys each robot measuring "
-                            "there", lo=0, hi=1)
-    failure_rate: float = _p(0.0, "spontaneous breakdowns per robot and tick (a Poisson process)", lo=0)
+                            "there", lo=0, hi=1, loop="extensions", off=0.0)
+    failure_rate: float = _p(0.0, "spontaneous breakdowns per robot and tick (a Poisson process)", lo=0,
+                             loop="extensions", off=0.0)
     share_rule: str = _p("mean", "sharing: mean of the nest's beliefs, or confidence-weighted",
-                         codes=codes.SHARE_RULES)
+                         codes=codes.SHARE_RULES, loop="rules", off="mean")
     target_rule: str = _p("vote", "where an undecided or tied robot goes: vote (random), or info_gain",
-                          codes=codes.TARGET_RULES)
+                          codes=codes.TARGET_RULES, loop="rules", off="vote")
     skip_margin: float = _p(0.0, "skip the visit when the intervals are separated by more than this "
-                            "fraction of the wider one (0: never)", lo=0)
+                            "fraction of the wider one (0: never)", lo=0, loop="rules", off=0.0)
     # --- baseline ----------------------------------------------------------------
     base_t_obs: float = _p(1000.0, "baseline: initial observation timer", lo=1)
     base_timer: str = _p("shared", "baseline: one observation timer for all areas, or one per area",

@@ -47,11 +47,23 @@ from .seeding import BREAKDOWNS, DAMAGE, rep_generator, risk_generator, sense_ge
 __all__ = ["run_batch", "run_rep", "RefState", "credible_interval", "opinion_from_belief",
            "opinion_after_belief_change", "majority_vote", "visit_samples", "AreaBelief",
            "confidence_share", "info_gain_target", "wrong_probability", "skips_visit",
-           "breakdown_ticks", "CONTROLLERS"]
+           "breakdown_ticks", "CONTROLLERS", "IMPLEMENTS", "REFUSES"]
 
 # The twin follows the algorithm registry (gammaswarm/algorithms.py) like the engine: an
 # algorithm is a controller, a sharing flag and parameter defaults (already in Params).
 CONTROLLERS = ("baseline", "dmmd")
+#: the parameters the twin implements, and those it refuses (none); a new parameter goes
+#: in one of them (tests/test_implementations.py)
+IMPLEMENTS = frozenset({
+    "algorithm", "rates", "n_robots", "hazard", "weibull_shape", "rate_changes", "detect_prob",
+    "false_alarm_rate", "forget", "init_wait_max", "travel_ticks", "prior_a", "prior_b", "estimator",
+    "ci_window", "ci_level", "separation_level", "c_diss", "diss_offset", "t_diss_max", "time_scale",
+    "diss_width", "message_loss", "warmup_samples", "vote_adopt", "adopt_rule", "obs_factor",
+    "share_weight", "damage_prob", "failure_rate", "share_rule", "target_rule", "skip_margin",
+    "base_t_obs", "base_timer", "base_balance", "base_min_visits", "base_window", "base_events_lo",
+    "base_events_hi", "base_rule", "termination", "max_ticks", "record_every",
+})
+REFUSES: frozenset = frozenset()
 NESTING, LEAVING, MEASURING, RETURNING, LOST = 0, 1, 2, 3, 4
 UNDECIDED = -1
 

@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 
 from . import codes
 from .errors import OutputError
+from .outputs import RUN_COLUMNS
 from .params import PARAMETERS, Params, correct_area_of
 
 REASON_CODE = codes.REASONS
@@ -62,6 +63,7 @@ class RepRecord:
     skipped_visits: int = 0        # visits skipped (skip_margin)
     ts_lost: np.ndarray | None = None  # [T] robots lost by each timeseries row (None: zeros)
     trace: dict | None = None      # tick, robot, phase (TRACE_PHASES codes), area, opinion: arrays
+    n_changes: int | None = None   # state changes (the engine's unit of work; None: not counted)
 
 
 def run_id(point: int, rep: int) -> str:
@@ -98,45 +100,53 @@ def last_change_tick(params: Params, tick: int) -> int | None:
     return ticks[-1] if ticks else None
 
 
-def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+def _computed_columns(params: Params, r: RepRecord) -> dict:
+    """The runs columns of :data:`outputs.RUN_COLUMNS` without a ``source``."""
     K = params.n_areas
+    reason = REASONS[r.reason]
+    # the answer is the safest area under the rates in force at the run's end
+    last = last_simulated_tick(params, int(r.end_tick), reason)
+    correct = correct_area_of(params.rates_at(last))
+    N = params.n_robots - r.n_lost  # fractions are of the survivors (none: NaN)
+    nan = float("nan")
+    return {
+        "reason": reason, "correct_area": correct, "correct_area_initial": params.correct_area,
+        "last_change_tick": last_change_tick(params, last),
+        "accuracy": float(r.counts[correct]) / N if correct >= 0 and N else nan,
+        "frac_undecided": float(r.counts[K]) / N if N else nan,
+        "frac": [float(r.counts[k]) / N if N else nan for k in range(K)],
+        "visits": [int(r.visits[k]) for k in range(K)],
+        "samples": [int(r.samples_per_area[k]) for k in range(K)],
+        "mean_t_obs": r.sum_t_obs / r.n_t_obs if r.n_t_obs else nan,
+        "mean_t_diss": r.sum_t_diss / r.n_t_diss if r.n_t_diss else nan,
+    }
+
+
+def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     rows = []
     base = param_columns(params)
     for i, r in enumerate(recs):
         rep = first_rep + i
         row = {"run_id": run_id(point, rep), "point": point, "rep": rep, "seed": seed}
         row.update(base)
-        row["end_tick"] = int(r.end_tick)
-        row["reason"] = REASONS[r.reason]
-        # the answer is the safest area under the rates in force at the run's end
-        last = last_simulated_tick(params, row["end_tick"], row["reason"])
-        correct = correct_area_of(params.rates_at(last))
-        row["correct_area"] = correct
-        row["correct_area_initial"] = params.correct_area
-        row["last_change_tick"] = last_change_tick(params, last)
-        N = params.n_robots - r.n_lost  # fractions are of the survivors (none: NaN)
-        nan = float("nan")
-        row["accuracy"] = float(r.counts[correct]) / N if correct >= 0 and N else nan
-        row["frac_undecided"] = float(r.counts[K]) / N if N else nan
-        for k in range(K):
-            row[f"frac_{k}"] = float(r.counts[k]) / N if N else nan
-        row["events_observed"] = int(r.events_observed)
-        row["events_exposed"] = int(r.events_exposed)
-        for k in range(K):
-            row[f"visits_{k}"] = int(r.visits[k])
-        for k in range(K):
-            row[f"samples_{k}"] = int(r.samples_per_area[k])
-        row["all_decided_tick"] = int(r.all_decided_tick) if r.all_decided_tick >= 0 else None
-        row["mean_t_obs"] = r.sum_t_obs / r.n_t_obs if r.n_t_obs else float("nan")
-        row["mean_t_diss"] = r.sum_t_diss / r.n_t_diss if r.n_t_diss else float("nan")
-        row["robots_lost"] = int(r.n_lost)
-        row["first_loss_tick"] = int(r.first_loss_tick) if r.first_loss_tick >= 0 else None
-        row["visits_skipped"] = int(r.skipped_visits)
+        computed = _computed_columns(params, r)
+        for c in RUN_COLUMNS:
+            if not c.source:
+                value = computed[c.name]
+            elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
+                value = int(getattr(r, c.source))
+                value = value if value >= 0 else None
+            else:
+                value = int(getattr(r, c.source))
+            if c.per_area:
+                row.update({f"{c.name}_{k}": v for k, v in enumerate(value)})
+            else:
+                row[c.name] = value
         rows.append(row)
     df = pd.DataFrame(rows)
-    df["all_decided_tick"] = df["all_decided_tick"].astype("Int64")
-    df["last_change_tick"] = df["last_change_tick"].astype("Int64")
-    df["first_loss_tick"] = df["first_loss_tick"].astype("Int64")
+    for c in RUN_COLUMNS:
+        if c.dtype == "Int64":
+            df[c.name] = df[c.name].astype("Int64")
     return df
 
 

@@ -16,6 +16,7 @@ import pytest
 import gammaswarm as gs
 from gammaswarm import reference
 from gammaswarm.algorithms import ALGORITHMS, get_algorithm
+from gammaswarm.outputs import RUN_COLUMNS, run_column_names
 from gammaswarm.params import PARAMETERS, make_params
 from gammaswarm.result import REASONS
 
@@ -35,13 +36,10 @@ def small_params(algorithm: str, K: int):
 
 def expected_columns(K: int) -> dict[str, list[str]]:
     per_k = lambda *names: [f"{n}_{k}" for n in names for k in range(K)]  # noqa: E731
-    params = list(PARAMETERS) + [f"rate_{k}" for k in range(K)] + ["n_areas", "correct_area"]
+    params = list(PARAMETERS) + [f"rate_{k}" for k in range(K)] + ["n_areas"]
     ids = ["run_id", "point", "rep"]
     return {
-        "runs": ids + ["seed"] + params + ["end_tick", "reason", "accuracy", "frac_undecided"]
-        + per_k("frac") + ["events_observed", "events_exposed"] + per_k("visits") + per_k("samples")
-        + ["all_decided_tick", "mean_t_obs", "mean_t_diss", "correct_area_initial", "last_change_tick",
-           "robots_lost", "first_loss_tick", "visits_skipped"],
+        "runs": ids + ["seed"] + params + run_column_names(K),  # outputs.RUN_COLUMNS
         "timeseries": ids + ["tick", "n_undecided"] + per_k("n") + ["events", "n_lost"],
         "samples": ids + ["robot", "area", "tick", "x", "from_arrival"],
         "robots": ids + ["robot", "opinion"] + [f"{n}_{k}" for n in ("a", "b", "events", "visits")
@@ -92,8 +90,14 @@ def check_result(res, p, engine: str):
     else:
         td = runs.mean_t_diss[runs.mean_t_diss.notna() | (runs.robots_lost == 0)]  # all lost first: NaN
         assert (td >= 1).all() and (td <= p.t_diss_max).all()
-    for c in ("end_tick", "events_observed", "point", "rep"):
+    for c in ("point", "rep"):
         assert pd.api.types.is_integer_dtype(runs[c]), c
+    for c in RUN_COLUMNS:  # each column of the declared dtype
+        for name in ([f"{c.name}_{k}" for k in range(K)] if c.per_area else [c.name]):
+            if c.dtype == "str":
+                assert pd.api.types.is_string_dtype(runs[name]), name
+            else:
+                assert str(runs[name].dtype) == c.dtype, (name, runs[name].dtype)
     # timeseries
     for rep, g in ts.groupby("rep"):
         assert g.tick.iloc[0] == 0 and g.tick.iloc[-1] == runs.end_tick[rep]

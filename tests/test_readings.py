@@ -30,6 +30,7 @@ from typer.testing import CliRunner
 import gammaswarm as gs
 import gammaswarm.reference as ref
 from gammaswarm.cli import _register_subcommands, app
+from gammaswarm import codes
 from gammaswarm.engine import adoption, kernel, layout, quantile
 from gammaswarm.params import ConfigError, make_params
 from gammaswarm.engine.failures import breakdown_schedule
@@ -153,7 +154,7 @@ SEQUENCE = [
 def test_adoption_rule_by_hand_engine(rule):
     st = AdoptState(np.full((1, 1), -1, np.int64), np.zeros((1, 1), np.int8),
                     np.array([[0, 0, 1]], np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1, 2)))
-    kp = AdoptKp(layout.ADOPT_RULES[rule], 2)
+    kp = AdoptKp(codes.ADOPT_RULES[rule], 2)
     for (kind, arg), want_bc, want_sticky in SEQUENCE:
         before = int(st.opinion[0, 0])
         if kind == "vote":

@@ -218,3 +218,27 @@ def test_cold_steps_are_compiled_once_for_every_loop(tmp_path):
     for name, compiled in sigs.items():
         assert len(compiled) == 1, (name, compiled)
         assert any("TupleRef" in t for t in compiled[0]), (name, compiled[0])
+
+
+def test_loop_switches_are_declared_on_the_parameters_and_off_by_default():
+    """GROUPS, the controller and engine._LOOP_FIELDS are made from the ``loop`` and ``off``
+    metadata of params.py (layout._switches): off is the default (a follower: off while
+    it follows), so a default run is folded like the paper's."""
+    from gammaswarm.engine import _LOOP_FIELDS
+    from gammaswarm.params import LOOPS, PARAMETERS
+
+    loops = {n: f.metadata for n, f in PARAMETERS.items() if f.metadata["loop"]}
+    for name, meta in loops.items():
+        assert meta["loop"] in LOOPS, name
+        if meta["off"] is None:
+            assert meta["follows"], name
+        else:
+            assert meta["off"] == PARAMETERS[name].default, name
+    assert list(GROUPS) == [k for k in LOOPS if k != "controller"]
+    assert set(loops) <= set(_LOOP_FIELDS)
+    assert loop_key(make_params({})) == (1, True, True)
+    # each switch's off value has the type of the value it is compared with in the loop
+    kp = layout.kernel_params(make_params({}), rec_samples=False)
+    for fields in GROUPS.values():
+        for name, off in fields:
+            assert type(off) is type(getattr(kp, name)) and off == getattr(kp, name), name

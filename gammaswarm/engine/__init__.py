@@ -19,13 +19,14 @@ import inspect
 from pathlib import Path
 
 from .. import codes
+from ..outputs import RUN_OUTPUTS
 from ..params import Params, make_params
 from ..result import RepRecord
 from ..seeding import rep_states, risk_states, sense_states, world_states
 from ..system import usable_cores
 from .failures import breakdown_schedule
-from .layout import (allocate_output, allocate_risk, allocate_state, event_capacity_guess, kernel_params,
-                     sample_capacity_guess, trace_capacity_guess)
+from .layout import (LOOP_FIELDS, allocate_output, allocate_risk, allocate_state, event_capacity_guess,
+                     kernel_params, sample_capacity_guess, trace_capacity_guess)
 from .quantile import run_tables
 
 __all__ = ["run_batch", "kernel_cached", "loop_key"]
@@ -51,11 +52,10 @@ def _cache_paths():
             yield path
 
 
-# the fields of Params that decide a run's loop (specialise.GROUPS, via kernel_params);
-# tests/test_specialise.py holds loop_key to switches(kernel_params(p)) for every scenario
-_LOOP_FIELDS = ("algorithm", "share_rule", "target_rule", "skip_margin", "message_loss",
-                "damage_prob", "failure_rate", "false_alarm_rate", "detect_prob", "forget",
-                "rate_changes", "estimator", "separation_level", "ci_level")
+# the fields of Params that decide a run's loop (specialise.GROUPS, via kernel_params:
+# layout.LOOP_FIELDS, made from the parameters' loop metadata); tests/test_specialise.py
+# holds loop_key to switches(kernel_params(p)) for every scenario
+_LOOP_FIELDS = LOOP_FIELDS
 _LOOP_KEYS: dict = {}
 
 
@@ -219,6 +219,9 @@ def run_on_threads(run, blocks: list, poll_s: float = 0.1, call_s: float = 0.01)
         raise errors[0]
 
 
+_scalar = {"int64": int, "float64": float}   # a RunOutput's number as the record holds it
+
+
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
               samples: bool = False, robots: bool = False, events: bool = False,
               trace: bool = False) -> list[RepRecord]:
@@ -248,19 +251,14 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     for r in range(reps):
         n = int(out.ts_len[r])
         rec = RepRecord(
-            end_tick=int(out.end_tick[r]), reason=int(out.reason[r]),
-            counts=st.cnt[r].copy(), events_observed=int(out.events_observed[r]),
-            events_exposed=int(out.events_exposed[r]),
+            **{o.name: _scalar[o.dtype](getattr(out, o.name)[r]) for o in RUN_OUTPUTS},
+            counts=st.cnt[r].copy(),
             visits=st.visits[r].sum(axis=0), samples_per_area=out.samples_area[r].copy(),
-            all_decided_tick=int(out.all_decided_tick[r]),
-            sum_t_obs=float(out.sum_t_obs[r]), n_t_obs=int(out.n_t_obs[r]),
-            sum_t_diss=float(out.sum_t_diss[r]), n_t_diss=int(out.n_t_diss[r]),
             ts_tick=out.ts_tick[r, :n].copy(), ts_counts=out.ts_counts[r, :n].copy(),
             ts_events=out.ts_events[r, :n].copy(),
             n_lost=p.n_robots - int(rk.n[r, codes.ALIVE]), first_loss_tick=int(rk.out[r, codes.FIRST_LOSS]),
             skipped_visits=int(rk.out[r, codes.SKIPS]), ts_lost=rk.ts_lost[r, :n].copy(),
         )
-        rec.n_changes = int(out.n_changes[r])
         o, m = extra.get(r, (out, r))
         if samples:
             s = int(o.s_len[m])

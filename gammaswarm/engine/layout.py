@@ -10,57 +10,124 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-from ..codes import (ADOPT_RULES, BASE_RULES, BASE_TIMERS, CONTROLLERS, DISS_WIDTHS, ESTIMATORS,
-                     HAZARDS, NO_TICK, SHARE_RULES, TARGET_RULES, TERMINATIONS, UNDECIDED)
-from ..params import ConfigError, Params
+from ..codes import CONTROLLERS, NO_TICK, UNDECIDED
+from ..outputs import RUN_OUTPUTS
+from ..params import LAYERS, LOOPS, PARAMETERS, ConfigError, Params, make_params
 from .heap import slots
 
-KernelParams = namedtuple("KernelParams", [
-    "controller",      # CONTROLLERS
-    "sharing",         # bool: dmmd_sharing belief averaging
-    "n_robots", "n_areas",
-    "robot_bits",      # bits of a robot index in a timer key (heap.py)
-    "rates",           # [K] events per tick from tick 0
-    "hazard",          # HAZARDS
-    "inv_shape",       # 1 / weibull_shape
-    "gamma_factor",    # Gamma(1 + 1/weibull_shape): Weibull scale = 1 / (rate * gamma_factor)
-    "change_ticks",    # [C] int64 ticks of rate_changes (C may be 0)
-    "change_rates",    # [C, K] rates from each change tick on
+class Derived(NamedTuple):
+    """A kernel parameter computed from the ``Params`` fields ``sources`` by
+    ``value(p, c)`` (``c``: :func:`_context`). ``loop``: the kind of loop switch it is
+    (params.LOOPS; "": a value, None: the kind of its sources' ``loop`` metadata)."""
+
+    name: str
+    sources: tuple
+    value: Callable
+    loop: str | None = ""
+
+
+#: every field of KernelParams, in order: a Params field handed over as it is (a string;
+#: a number converted to its default's type, a name of a choice to its code), a pair
+#: (kernel name, Params field) for one renamed, or a Derived value. A parameter no entry
+#: names or computes from is handed over as it is, after these (_ENTRIES)
+KERNEL = (
+    Derived("controller", ("algorithm",), lambda p, c: CONTROLLERS[c.alg.controller], loop=None),
+    Derived("sharing", ("algorithm",), lambda p, c: c.alg.sharing, loop="rules"),  # dmmd_sharing
+    "n_robots",
+    Derived("n_areas", ("rates",), lambda p, c: p.n_areas),
+    # bits of a robot index in a timer key (heap.py)
+    Derived("robot_bits", ("n_robots", "max_ticks", "init_wait_max", "t_diss_max"),
+            lambda p, c: c.robot_bits),
+    Derived("rates", ("rates",), lambda p, c: np.asarray(p.rates, dtype=np.float64)),  # [K] from tick 0
+    "hazard",
+    Derived("inv_shape", ("weibull_shape",), lambda p, c: 1.0 / p.weibull_shape),
+    # Gamma(1 + 1/weibull_shape): Weibull scale = 1 / (rate * gamma_factor)
+    Derived("gamma_factor", ("weibull_shape",), lambda p, c: math.gamma(1.0 + 1.0 / p.weibull_shape)),
+    # [C] int64 ticks of rate_changes (C may be 0), [C, K] rates from each change tick on
+    Derived("change_ticks", ("rate_changes",),
+            lambda p, c: np.array([row[0] for row in p.rate_changes], dtype=np.int64)),
+    Derived("change_rates", ("rate_changes", "rates"),
+            lambda p, c: np.array([row[1:] for row in p.rate_changes], dtype=np.float64).reshape(
+                len(p.rate_changes), p.n_areas)),
     "detect_prob", "false_alarm_rate",  # sensing.py
     "forget",          # belief decay towards the prior before each sample (belief.py)
     "init_wait_max", "travel_ticks",
     "prior_a", "prior_b",
-    "estimator",       # ESTIMATORS
+    "estimator",
     "ci_window",       # W (0: full posterior)
-    "p_hi", "p_lo",    # (1+level)/2 and (1-level)/2
-    "sep_distinct",    # bool: separation_level != ci_level (a second interval per area)
-    "sep_p_hi", "sep_p_lo",  # the same for separation_level
+    # (1+level)/2 and (1-level)/2
+    Derived("p_hi", ("ci_level",), lambda p, c: (1 + p.ci_level) / 2),
+    Derived("p_lo", ("ci_level",), lambda p, c: (1 - p.ci_level) / 2),
+    # separation_level != ci_level: a second interval per area
+    Derived("sep_distinct", ("separation_level", "ci_level"),
+            lambda p, c: p.separation_level != p.ci_level, loop=None),
+    Derived("sep_p_hi", ("separation_level",), lambda p, c: (1 + p.separation_level) / 2),
+    Derived("sep_p_lo", ("separation_level",), lambda p, c: (1 - p.separation_level) / 2),
     "c_diss", "diss_offset", "t_diss_max", "time_scale", "diss_width",
     "message_loss",
     "warmup_samples", "vote_adopt", "obs_factor", "share_weight",
-    "adopt_rule",      # ADOPT_RULES
+    "adopt_rule",
     "base_t_obs", "base_balance", "base_min_visits", "base_window",
     "base_events_lo", "base_events_hi",
-    "base_timer_rule", "base_rule",  # BASE_TIMERS, BASE_RULES
+    ("base_timer_rule", "base_timer"), "base_rule",
     "termination", "max_ticks", "record_every",
-    "max_stay",        # longest possible nest stay (bounds the duplicate-ballot scan)
-    "tick_cap",        # largest timer value (durations are clamped so keys never overflow)
-    "rec_samples",     # bool
-    "rec_events",      # bool: log every world event (events table; on for the trace too)
-    "rec_trace",       # bool: log every robot state change (trace table)
+    # longest possible nest stay (bounds the duplicate-ballot scan); a skipping robot's stay
+    # has no bound, so the scan always runs
+    Derived("max_stay", ("init_wait_max", "t_diss_max", "skip_margin", "max_ticks"),
+            lambda p, c: c.tick_cap if p.skip_margin > 0 else c.max_stay),
+    # largest timer value (durations are clamped so keys never overflow)
+    Derived("tick_cap", ("max_ticks", "init_wait_max", "t_diss_max"), lambda p, c: c.tick_cap),
+    Derived("rec_samples", (), lambda p, c: c.rec_samples),
+    # log every world event (events table; on for the trace too)
+    Derived("rec_events", (), lambda p, c: c.rec_events or c.rec_trace),
+    Derived("rec_trace", (), lambda p, c: c.rec_trace),  # log every robot state change (trace table)
     # robots at risk and the proposed rules (failures.py, sharing.py, info_gain.py, skip.py)
     "damage_prob",     # per robot and real event exposed to
-    "share_rule",      # SHARE_RULES
-    "target_rule",     # TARGET_RULES
+    "share_rule",
+    "target_rule",
     "skip_margin",     # 0: never skip
-    "never_tick",      # timer tick of a destroyed robot (past every tick simulated)
-    # switches the run loop is compiled for (specialise.py), beside the values above
+    # timer tick of a destroyed robot (past every tick simulated)
+    Derived("never_tick", ("max_ticks", "init_wait_max", "t_diss_max"), lambda p, c: 2 * c.tick_cap),
     "failure_rate",    # breakdowns per robot and tick (0: no breakdown is scheduled)
-    "n_rate_changes",  # rows of change_ticks
-])
+    Derived("n_rate_changes", ("rate_changes",), lambda p, c: len(p.rate_changes), loop=None),
+)
+
+
+def _entry(e) -> Derived:
+    """Every KERNEL entry as a Derived: a Params field's value converted by its metadata."""
+    if isinstance(e, Derived):
+        return e
+    name, field = (e, e) if isinstance(e, str) else e
+    meta = PARAMETERS[field].metadata
+    if meta["shape"] != "scalar":
+        raise ValueError(f"{field}: a {meta['shape']} parameter reaches the kernel by a Derived entry")
+    cmap = meta["codes"]
+    if cmap is not None:
+        return Derived(name, (field,), lambda p, c: cmap[getattr(p, field)], loop=None)
+    convert = type(PARAMETERS[field].default)  # bool, int or float
+    return Derived(name, (field,), lambda p, c: convert(getattr(p, field)), loop=None)
+
+
+_NAMED = tuple(_entry(e) for e in KERNEL)
+_ENTRIES = _NAMED + tuple(_entry(n) for n in PARAMETERS
+                          if n not in LAYERS and all(n not in e.sources for e in _NAMED))
+
+KernelParams = namedtuple("KernelParams", [e.name for e in _ENTRIES])
+
+
+def _loop_of(e: Derived) -> str:
+    """The kind of loop switch a kernel parameter is ("": none)."""
+    if e.loop is not None:
+        return e.loop
+    kinds = {PARAMETERS[f].metadata["loop"] for f in e.sources} - {None}
+    if len(kinds) > 1:
+        raise ValueError(f"{e.name}: its sources are switches of {sorted(kinds)}")
+    return kinds.pop() if kinds else ""
+
 
 State = namedtuple("State", [
     # per robot [R, N]
@@ -130,8 +197,7 @@ Risk = namedtuple("Risk", [
 ])
 
 Output = namedtuple("Output", [
-    "end_tick", "reason", "events_observed", "events_exposed", "all_decided_tick",   # [R]
-    "sum_t_obs", "n_t_obs", "sum_t_diss", "n_t_diss", "n_changes",  # [R]
+    *(o.name for o in RUN_OUTPUTS),  # [R]: one number per repetition (outputs.py)
     "samples_area",                  # [R, K]
     "ts_tick", "ts_counts", "ts_events", "ts_len",  # [R, T], [R, T, K+1], [R, T], [R]
     "s_robot", "s_area", "s_tick", "s_x", "s_from", "s_len",  # [R, S] ..., [R]
@@ -140,52 +206,67 @@ Output = namedtuple("Output", [
 ])
 
 
-def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False,
-                  rec_trace: bool = False) -> KernelParams:
+class _Context(NamedTuple):
+    alg: Any
+    max_stay: int
+    tick_cap: int
+    robot_bits: int
+    rec_samples: bool
+    rec_events: bool
+    rec_trace: bool
+
+
+def _context(p: Params, rec_samples: bool, rec_events: bool, rec_trace: bool) -> _Context:
+    """What several kernel parameters are computed from (refused if the keys overflow)."""
     from ..algorithms import get_algorithm
 
-    alg = get_algorithm(p.algorithm)
     max_stay = max(p.init_wait_max, p.t_diss_max)
     tick_cap = 2 * p.max_ticks + 2 * max_stay + 8
     robot_bits = max(1, (p.n_robots - 1).bit_length())
     if (3 * tick_cap).bit_length() + robot_bits + 2 > 62:
         raise ConfigError(f"n_robots={p.n_robots} with max_ticks={p.max_ticks} does not fit the "
                           f"engine's 63-bit timer keys; lower one of them")
-    return KernelParams(
-        controller=CONTROLLERS[alg.controller], sharing=alg.sharing,
-        n_robots=p.n_robots, n_areas=p.n_areas, robot_bits=robot_bits,
-        rates=np.asarray(p.rates, dtype=np.float64), hazard=HAZARDS[p.hazard],
-        inv_shape=1.0 / p.weibull_shape, gamma_factor=math.gamma(1.0 + 1.0 / p.weibull_shape),
-        change_ticks=np.array([row[0] for row in p.rate_changes], dtype=np.int64),
-        change_rates=np.array([row[1:] for row in p.rate_changes], dtype=np.float64).reshape(
-            len(p.rate_changes), p.n_areas),
-        detect_prob=float(p.detect_prob), false_alarm_rate=float(p.false_alarm_rate),
-        forget=float(p.forget),
-        init_wait_max=p.init_wait_max, travel_ticks=p.travel_ticks,
-        prior_a=float(p.prior_a), prior_b=float(p.prior_b), estimator=ESTIMATORS[p.estimator],
-        ci_window=p.ci_window, p_hi=(1 + p.ci_level) / 2, p_lo=(1 - p.ci_level) / 2,
-        sep_distinct=p.separation_level != p.ci_level,
-        sep_p_hi=(1 + p.separation_level) / 2, sep_p_lo=(1 - p.separation_level) / 2,
-        c_diss=float(p.c_diss), diss_offset=float(p.diss_offset), t_diss_max=p.t_diss_max,
-        time_scale=float(p.time_scale), diss_width=DISS_WIDTHS[p.diss_width],
-        message_loss=float(p.message_loss), warmup_samples=p.warmup_samples,
-        vote_adopt=bool(p.vote_adopt), obs_factor=float(p.obs_factor),
-        adopt_rule=ADOPT_RULES[p.adopt_rule],
-        share_weight=float(p.share_weight), base_t_obs=float(p.base_t_obs),
-        base_balance=p.base_balance, base_min_visits=p.base_min_visits, base_window=p.base_window,
-        base_events_lo=p.base_events_lo, base_events_hi=p.base_events_hi,
-        base_timer_rule=BASE_TIMERS[p.base_timer], base_rule=BASE_RULES[p.base_rule],
-        termination=TERMINATIONS[p.termination], max_ticks=p.max_ticks,
-        record_every=p.record_every, tick_cap=tick_cap,
-        # a skipping robot's stay has no bound, so the duplicate-ballot scan always runs
-        max_stay=tick_cap if p.skip_margin > 0 else max_stay,
-        rec_samples=bool(rec_samples), rec_events=bool(rec_events or rec_trace),
-        rec_trace=bool(rec_trace),
-        damage_prob=float(p.damage_prob), share_rule=SHARE_RULES[p.share_rule],
-        target_rule=TARGET_RULES[p.target_rule], skip_margin=float(p.skip_margin),
-        never_tick=2 * tick_cap,
-        failure_rate=float(p.failure_rate), n_rate_changes=len(p.rate_changes),
-    )
+    return _Context(get_algorithm(p.algorithm), max_stay, tick_cap, robot_bits, bool(rec_samples),
+                    bool(rec_events), bool(rec_trace))
+
+
+def kernel_params(p: Params, rec_samples: bool, rec_events: bool = False,
+                  rec_trace: bool = False) -> KernelParams:
+    """The kernel's parameters for ``p`` (:data:`KERNEL`)."""
+    c = _context(p, rec_samples, rec_events, rec_trace)
+    return KernelParams._make([e.value(p, c) for e in _ENTRIES])
+
+
+def _switches():
+    """(kernel parameter of the controller, {kind: ((switch, off value), ..)}, the Params
+    fields the switches are computed from), from the ``loop`` metadata of params.py. A
+    switch's off value is its value for the Params with every switch off."""
+    off = make_params({n: f.metadata["off"] for n, f in PARAMETERS.items()
+                       if f.metadata["loop"] and f.metadata["off"] is not None})
+    kp_off = kernel_params(off, rec_samples=False)
+    controller, groups, fields = None, {kind: [] for kind in LOOPS if kind != "controller"}, []
+    for e in _ENTRIES:
+        kind = _loop_of(e)
+        if not kind:
+            continue
+        fields += [f for f in e.sources if f not in fields]
+        if kind == "controller":
+            controller = e.name
+        else:
+            groups[kind].append((e.name, getattr(kp_off, e.name)))
+    order = list(PARAMETERS)
+    return controller, {k: tuple(v) for k, v in groups.items()}, tuple(sorted(fields, key=order.index))
+
+
+#: CONTROLLER: the kernel parameter of the controller (always folded); GROUPS: each kind of
+#: switch and its kernel parameters with their off values (specialise.py); LOOP_FIELDS: the
+#: Params fields the loop key is computed from (engine.loop_key)
+CONTROLLER, GROUPS, LOOP_FIELDS = _switches()
+
+#: the parameters the engine implements (every one a KERNEL entry is computed from), and
+#: those it refuses (none; tests/test_implementations.py)
+IMPLEMENTS = frozenset(f for e in _ENTRIES for f in e.sources)
+REFUSES: frozenset = frozenset()
 
 
 def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: np.ndarray,
@@ -256,10 +337,7 @@ def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: 
     E = event_capacity
     i64, f64 = np.int64, np.float64
     return Output(
-        end_tick=np.zeros(R, i64), reason=np.zeros(R, i64), events_observed=np.zeros(R, i64),
-        events_exposed=np.zeros(R, i64),
-        all_decided_tick=np.full(R, NO_TICK, i64), sum_t_obs=np.zeros(R, f64), n_t_obs=np.zeros(R, i64),
-        sum_t_diss=np.zeros(R, f64), n_t_diss=np.zeros(R, i64), n_changes=np.zeros(R, i64),
+        **{o.name: np.full(R, o.fill, o.dtype) for o in RUN_OUTPUTS},
         samples_area=np.zeros((R, K), i64),
         ts_tick=np.zeros((R, T), i64), ts_counts=np.zeros((R, T, K + 1), i64),
         ts_events=np.zeros((R, T), i64), ts_len=np.zeros(R, i64),

@@ -42,20 +42,13 @@ from numba.core.untyped_passes import InlineInlinables, RewriteSemanticConstants
 
 __all__ = ["GROUPS", "switches", "folded", "FoldSwitches", "Specialising"]
 
-#: the controller: always folded (kernel.run_reps writes out both controllers' steps)
-CONTROLLER = "controller"
-#: groups of switches folded together, at their off values, when every switch of the
-#: group is off; when any is on, the whole group stays runtime values. A group is code
-#: that is large when on and often off together; grouping bounds the loops a sweep needs
-#: to 2 x 2 ** len(GROUPS) (values: the off value of each field)
-GROUPS = {
-    # the proposed rules on top of DMMD (dmmd_sharing*, dmmd_info_gain, dmmd_skip)
-    "rules": (("sharing", False), ("share_rule", 0), ("target_rule", 0), ("skip_margin", 0.0)),
-    # the hazard-world and robots-at-risk extensions
-    "extensions": (("message_loss", 0.0), ("damage_prob", 0.0), ("failure_rate", 0.0),
-                   ("false_alarm_rate", 0.0), ("detect_prob", 1.0), ("forget", 0.0),
-                   ("n_rate_changes", 0), ("estimator", 0), ("sep_distinct", False)),
-}
+#: CONTROLLER: the controller's field of KernelParams, always folded (kernel.run_reps
+#: writes out both controllers' steps). GROUPS: groups of switches folded together, at
+#: their off values, when every switch of the group is off; when any is on, the whole
+#: group stays runtime values. A group is code that is large when on and often off
+#: together; grouping bounds the loops a sweep needs to 2 x 2 ** len(GROUPS). Both are
+#: made by layout.py from the ``loop`` and ``off`` metadata of the parameters (params.py)
+from .layout import CONTROLLER, GROUPS  # noqa: E402 -- documented here, made there
 
 
 def switches(kp) -> tuple:
