@@ -7,7 +7,7 @@ here, and each parameter's name -> code map is built from them:
 
 * a parameter of ``gammaswarm/params.py`` names its map (``_p(.., codes=codes.HAZARDS)``):
   the map's names are its choices, in the map's order (``--help`` lists them so), and
-  ``gammaswarm/engine/layout.py`` hands the kernel the value's code;
+  ``gammaswarm/engine/parameters.py`` hands the kernel the value's code;
 * the engine's sub-steps compare with the constants (``kp.estimator == codes.EXPOSURE``):
   Numba freezes a module's ``int`` as a constant, so a named code compiles to exactly the
   code of the bare number, and ``engine/specialise.FoldSwitches`` folds a comparison of a

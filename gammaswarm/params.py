@@ -87,11 +87,11 @@ def _p(default: Any, help: str, shape: str = "scalar", choices: tuple[str, ...] 
     """A parameter field. ``follows``: the name of another parameter whose value this one
     takes when it is not set explicitly (by a preset, an algorithm or the user).
     ``codes``: a name -> code map of gammaswarm/codes.py; the names are the choices, and
-    the kernel gets the code (engine/layout.py).
+    the kernel gets the code (engine/parameters.py).
     ``loop``: the parameter is a switch of the run loop, of that kind of :data:`LOOPS`, and
     ``off`` is its value when it is off (None for a follower: off while it equals its
     leader); the engine's specialisation groups and loop keys are made from these
-    (engine/layout.py). Off is the default: a default run is bit for bit the paper's."""
+    (engine/parameters.py). Off is the default: a default run is bit for bit the paper's."""
     if codes is not None:
         choices = tuple(codes)
     if loop is not None and loop not in LOOPS:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from gammaswarm import reference
-from gammaswarm.engine import layout
+from gammaswarm.engine import layout, parameters
 from gammaswarm.params import LAYERS, PARAMETERS, ConfigError, make_params
 
 REPO = Path(__file__).resolve().parent.parent
@@ -20,7 +20,7 @@ sys.path.insert(0, str(REPO))
 from benchmarks import baselines  # noqa: E402
 
 IMPLEMENTATIONS = {
-    "engine": (layout, [REPO / "gammaswarm" / "engine" / "layout.py"]),
+    "engine": (parameters, [REPO / "gammaswarm" / "engine" / "parameters.py"]),
     "reference": (reference, [REPO / "gammaswarm" / "reference.py"]),
     "baselines": (baselines, [REPO / "benchmarks" / "baselines.py"]),
 }

@@ -222,7 +222,7 @@ def test_cold_steps_are_compiled_once_for_every_loop(tmp_path):
 
 def test_loop_switches_are_declared_on_the_parameters_and_off_by_default():
     """GROUPS, the controller and engine._LOOP_FIELDS are made from the ``loop`` and ``off``
-    metadata of params.py (layout._switches): off is the default (a follower: off while
+    metadata of params.py (parameters._switches): off is the default (a follower: off while
     it follows), so a default run is folded like the paper's."""
     from gammaswarm.engine import _LOOP_FIELDS
     from gammaswarm.params import LOOPS, PARAMETERS

@@ -47,8 +47,8 @@ __all__ = ["GROUPS", "switches", "folded", "FoldSwitches", "Specialising"]
 #: their off values, when every switch of the group is off; when any is on, the whole
 #: group stays runtime values. A group is code that is large when on and often off
 #: together; grouping bounds the loops a sweep needs to 2 x 2 ** len(GROUPS). Both are
-#: made by layout.py from the ``loop`` and ``off`` metadata of the parameters (params.py)
-from .layout import CONTROLLER, GROUPS  # noqa: E402 -- documented here, made there
+#: made by parameters.py from the ``loop`` and ``off`` metadata of params.py
+from .parameters import CONTROLLER, GROUPS  # noqa: E402 -- documented here, made there
 
 
 def switches(kp) -> tuple:
