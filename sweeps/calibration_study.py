@@ -81,8 +81,8 @@ def identifiability() -> None:
                  f"# statistics of a {TRUTH_REPS}-repetition run at obs_factor = 2, prior_b = 4000",
                  "# (written by sweeps/calibration_study.py identifiability; sd = the statistic's",
                  f"# standard error at {REPS} repetitions plus that of the {TRUTH_REPS}-repetition truth).",
-                 'method = "abc"', f"reps = {REPS}", "seed = 2", "budget = 240", "population = 40",
-                 "acceptance = 0.5", "", "[base]"]
+                 'method = "abc"', f"reps = {REPS}", "seed = 2", "budget = 480", "population = 24",
+                 "acceptance = 0.3", "", "[base]"]
         lines += [f"{k} = {json.dumps(v)}" for k, v in BASE.items()]
         for name, (lo, hi) in PRIORS.items():
             lines += ["", f"[parameters.{name}]", f"low = {lo!r}", f"high = {hi!r}", "log = true"]

@@ -31,6 +31,7 @@ __all__ = ["Space", "run_abc", "AbcResult", "P_MOVE"]
 
 STREAM = 0xABC5
 P_MOVE = 0.2   # probability that a choice parameter moves to another choice
+KERNEL_SCALE = 2.0  # kernel variance / the population's weighted variance (Beaumont et al. 2009)
 
 
 class Space:
@@ -138,7 +139,7 @@ def run_abc(spec: CalibrationSpec, simulate, progress=None) -> AbcResult:
             imp = np.ones(B)
             sd = None
         else:
-            sd = np.sqrt(2 * _weighted_var(X, w))
+            sd = np.sqrt(KERNEL_SCALE * _weighted_var(X, w))
             floor = 1e-6 * (space.hi - space.lo)
             sd = np.maximum(sd, floor)
             anc = rng.choice(len(w), size=B, p=w)

@@ -39,7 +39,14 @@ def _axis(ax, p, which="x"):
     if p.kind == "choice":
         set_ticks(range(len(p.choices)), [_fmt(c) for c in p.choices])
     elif p.log:
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
         set_scale("log")
+        axis = ax.xaxis if which == "x" else ax.yaxis
+        # 1, 2, 5 x 10^k, plainly written: no crowded labels on a short log axis
+        axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
 
 
 def write_report(out: Path, spec, samples, history, summary, dpi: int = 110) -> dict:
