@@ -217,7 +217,9 @@ def trace_rows_bound(p: Params) -> int:
 
 def trace_capacity_guess(p: Params) -> int:
     """State changes a run's trace buffer holds at first; a repetition with more is rerun
-    with room (most runs have far fewer changes than the bound: visits last longer than
-    a tick)."""
+    with room. Most runs have far fewer changes than the bound: DMMD's visits last
+    thousands of ticks (its runs have about 1% of the bound), the baseline's stays and
+    visits hundreds (about 1/7: it is rerun, which a short, small traced run pays
+    little for)."""
     bound = trace_changes_bound(p)
-    return int(min(bound, 4096 + bound // 8))
+    return int(min(bound, 4096 + bound // 32))
