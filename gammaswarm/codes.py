@@ -97,8 +97,11 @@ FROM_SEPARATION, FROM_VOTE = 0, 1
 FALSE_ALARM = -2
 #: the "area" a loss is handed for a scheduled breakdown (engine/failures.py ``lose``)
 BREAKDOWN = -1
-#: the area of no pending world event (engine/world.py)
+#: the area of no pending world event (engine/world.py), of a nesting robot's or a loss's
+#: trace row
 NO_AREA = -1
+#: the robot of a world event's trace row (engine/__init__.py trace_rows)
+NO_ROBOT = -1
 #: a tick not reached yet or never (``Output.all_decided_tick``, ``Risk.lost_tick``, ..)
 NO_TICK = -1
 

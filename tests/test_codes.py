@@ -71,9 +71,14 @@ def test_the_engine_compares_codes_by_name():
                              for s in sides)
                 if code_side and number:
                     bad.append(f"{path.name}:{node.lineno}")
-            # ``return -1`` / ``x = -1``: a negative code (UNDECIDED, RUNNING, NO_AREA, ..)
-            if isinstance(node, (ast.Return, ast.Assign)) and isinstance(node.value, ast.UnaryOp) \
-                    and isinstance(node.value.op, ast.USub) and isinstance(node.value.operand, ast.Constant):
+            # ``return -1`` / ``x = -1`` / ``np.full(n, -1)``: a negative code (UNDECIDED,
+            # RUNNING, NO_AREA, NO_TICK, ..)
+            negative = lambda v: (isinstance(v, ast.UnaryOp) and isinstance(v.op, ast.USub)  # noqa: E731
+                                  and isinstance(v.operand, ast.Constant))
+            if isinstance(node, (ast.Return, ast.Assign)) and negative(node.value):
+                bad.append(f"{path.name}:{node.lineno}")
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "full" \
+                    and len(node.args) > 1 and negative(node.args[1]):
                 bad.append(f"{path.name}:{node.lineno}")
     assert not bad, f"bare code literals in the engine: {', '.join(bad)}"
 

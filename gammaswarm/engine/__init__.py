@@ -284,20 +284,21 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
 def trace_rows(changes: np.ndarray, e_tick: np.ndarray, e_area: np.ndarray, lost_tick: np.ndarray) -> dict:
     """One repetition's trace in tick order: its state changes ``changes`` ([C, 5]: tick,
     robot, phase, area, opinion, in the order the run loop made them), the world's events
-    (robot -1, phase codes.EVENT_ROW, opinion -1) and the robots' losses (phase codes.LOST,
-    from ``lost_tick``; the robot's opinion is not kept: -1). Within a tick, the run loop's
-    order (docs/model.md): timers' state changes, then real events, then losses."""
-    from ..codes import EVENT_ROW, LOST
+    (robot codes.NO_ROBOT, phase codes.EVENT_ROW, opinion codes.UNDECIDED) and the robots'
+    losses (phase codes.LOST, from ``lost_tick``, area codes.NO_AREA; the robot's opinion is
+    not kept: UNDECIDED). Within a tick, the run loop's order (docs/model.md): timers'
+    state changes, then real events, then losses."""
+    from ..codes import EVENT_ROW, LOST, NO_AREA, NO_ROBOT, UNDECIDED
 
     lost = np.flatnonzero(lost_tick >= 0)
     E, L = len(e_tick), len(lost)
-    neg = lambda n: np.full(n, -1, np.int64)  # noqa: E731
+    fill = lambda n, code: np.full(n, code, np.int64)  # noqa: E731
     tick = np.concatenate([changes[:, 0], e_tick, lost_tick[lost]])
     kind = np.concatenate([np.zeros(len(changes), np.int64), np.ones(E, np.int64), np.full(L, 2, np.int64)])
     order = np.lexsort((kind, tick))  # stable: the loop's order within a tick and kind
     cols = {"tick": tick,
-            "robot": np.concatenate([changes[:, 1], neg(E), lost.astype(np.int64)]),
+            "robot": np.concatenate([changes[:, 1], fill(E, NO_ROBOT), lost.astype(np.int64)]),
             "phase": np.concatenate([changes[:, 2], np.full(E, EVENT_ROW, np.int64), np.full(L, LOST, np.int64)]),
-            "area": np.concatenate([changes[:, 3], e_area, neg(L)]),
-            "opinion": np.concatenate([changes[:, 4], neg(E), neg(L)])}
+            "area": np.concatenate([changes[:, 3], e_area, fill(L, NO_AREA)]),
+            "opinion": np.concatenate([changes[:, 4], fill(E, UNDECIDED), fill(L, UNDECIDED)])}
     return {name: np.ascontiguousarray(v[order], dtype=np.int64) for name, v in cols.items()}
