@@ -277,7 +277,7 @@ def test_resume_after_kill(tmp_path):
     cache = killed / "evaluations" / "runs"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None:
-        if cache.is_dir() and len(list(cache.glob("*.parquet"))) >= 20:
+        if cache.is_dir() and len(list(cache.glob("*.parquet"))) >= 4:  # of 96, on two workers
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the calibration ended before it could be killed"
