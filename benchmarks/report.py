@@ -170,6 +170,52 @@ def evaluate_targets(results: dict) -> list[dict]:
         pg["median_s"] if _ok(pg) else None, 5.0, "max", facts,
         _s(pg["median_s"]) if _ok(pg) else None, judged=_ok(pg) and not pg.get("reduced_for_quick"))
 
+    # 2b. the machinery around the engine (issue 24; benchmarks/throughput.py)
+    tp = M.get("throughput")
+    ok = _ok(tp)
+    quick_tp = ok and tp.get("rounds", 0) < 2
+
+    def tp_row(tid, what, limit_text, part, key, limit, facts_of, value_of):
+        have = ok and part in tp
+        measured = (key(tp[part]) if callable(key) else tp[part][key]) if have else None
+        row(tid, what, limit_text, measured, limit, "max",
+            facts_of(tp[part]) if have else _why_not(tp), value_of(tp[part]) if have else None,
+            judged=have and not quick_tp)
+
+    tp_row("tp_paper", "paper grid: `gammaswarm sweep sweeps/paper.toml` / its 16 `simulate` calls in "
+           "one process", "<= 1.15x", "paper", "ratio_median", 1.15,
+           lambda x: (f"median of {len(x['ratios'])} alternating pairs: sweep {_s(x['a_median_s'])}, "
+                      f"one process of simulate calls {_s(x['b_median_s'])} (engine {_s(x['engine_s'])}); "
+                      f"pairs {', '.join(f'{r:.3g}' for r in x['ratios'])}"),
+           lambda x: f"{x['ratio_median']:.3g}x")
+    tp_row("tp_memory", "paper grid: peak memory of the largest process", "<= 305 MiB", "paper",
+           "peak_mib", 305.0,
+           lambda x: (f"ru_maxrss of the sweep command (one process: tasks run on its threads); "
+                      f"the one process of simulate calls: {_bytes(x['direct_peak_rss_bytes'])}"),
+           lambda x: _bytes(x["peak_rss_bytes"]))
+    tp_row("tp_small", "256 one-repetition points (10^4 ticks): sweep / 256 `simulate` calls", "<= 1.5x",
+           "small", "ratio_median", 1.5,
+           lambda x: (f"{x['points']} points: sweep {_s(x['a_median_s'])}, simulate calls "
+                      f"{_s(x['b_median_s'])} (engine {_s(x['engine_s'])})"),
+           lambda x: f"{x['ratio_median']:.3g}x")
+    tp_row("tp_sensitivity", "sensitivity design: `run_sweep` / the engine time of its runs", "<= 1.3x",
+           "sensitivity", "ratio_median", 1.3,
+           lambda x: (f"`sweeps/sensitivity_dmmd.toml` with n = {x['n']} ({x['tasks']} tasks, {x['runs']:,} "
+                      f"runs; the full study has n = 128): run_sweep {_s(x['sweep_median_s'])}, engine "
+                      f"{_s(x['engine_median_s'])} (Result.meta['wall_s'] of the same runs as simulate "
+                      f"calls in one process, {_s(x['direct_median_s'])} in all)"),
+           lambda x: f"{x['ratio_median']:.3g}x")
+    tp_row("tp_fixed", "sensitivity design: fixed cost per task beyond the engine", "< 5 ms",
+           "sensitivity", "fixed_ms_median", 5.0,
+           lambda x: "(run_sweep's wall time - the engine time of its runs) / tasks",
+           lambda x: f"{x['fixed_ms_median']:.3g} ms")
+    for flag in ("--version", "--help"):
+        tp_row(f"tp_start{flag}", f"`gammaswarm {flag}` / `python -c \"import numpy\"`", "<= 2.5x",
+               "startup", lambda x, f=flag: x[f]["ratio_median"], 2.5,
+               lambda x, f=flag: (f"median of {len(x[f]['ratios'])} alternating pairs: "
+                                  f"{_s(x[f]['a_median_s'])} against {_s(x[f]['b_median_s'])}"),
+               lambda x, f=flag: f"{x[f]['ratio_median']:.3g}x")
+
     # 3. cost per state change, 10^4 vs 50 robots
     p50, p1e4 = _scaling_point(M, "robots", 50), _scaling_point(M, "robots", 10_000)
     ratio = p1e4["ns_per_change"] / p50["ns_per_change"] if (p50 and p1e4) else None
@@ -326,6 +372,7 @@ def render_markdown(results: dict, png_name: str | None) -> str:
     out += _section_batch(M.get("batch"))
     out += _section_quantile(M.get("quantile"))
     out += _section_paper(M.get("paper"))
+    out += _section_throughput(M.get("throughput"))
     out += _section_scaling(M.get("scaling"), png_name)
     out += _section_compile(M.get("compile"))
     out += _section_baselines(M.get("baselines"), M.get("batch"))
@@ -440,6 +487,38 @@ def _section_paper(pg) -> list[str]:
                        "peak RSS (process tree)"],
                       [[pg.get("rows"), _s(pg["warmup_s"]), _s(pg["median_s"]), len(pg["runs"]) - 1,
                         _bytes(pg.get("peak_rss_bytes")), _bytes(pg.get("peak_tree_rss_bytes"))]]))
+    return out + [""]
+
+
+def _section_throughput(tp) -> list[str]:
+    out = ["## Around the engine (`throughput`)", ""]
+    if not _ok(tp):
+        return out + [f"Not measured ({_why_not(tp)}).", ""]
+    out.append("Each figure is a ratio of two commands run alternately on this machine (A B A B ..., "
+               "after a warm-up pair), the median of the pairs (`benchmarks/throughput.py`). Sweeps run "
+               "with their defaults: tasks on one thread per core of the sweep process. `simulate` calls: "
+               "one Python process that imports gammaswarm and runs the same tasks in order "
+               "(`python -m benchmarks.probe direct FILE`).")
+    out.append("")
+    rows = []
+    for part, what in (("paper", "paper grid, whole commands"), ("small", "one-repetition points, whole commands")):
+        if part in tp:
+            x = tp[part]
+            rows.append([what, _s(x["a_median_s"]), _s(x["b_median_s"]), _s(x["engine_s"]),
+                         f"{x['ratio_median']:.3g}x", ", ".join(f"{r:.3g}" for r in x["ratios"])])
+    if "sensitivity" in tp:
+        x = tp["sensitivity"]
+        rows.append([f"sensitivity design n = {x['n']}, {x['tasks']} tasks (inside the processes)",
+                     _s(x["sweep_median_s"]), _s(x["direct_median_s"]), _s(x["engine_median_s"]),
+                     f"{x['ratio_median']:.3g}x of the engine",
+                     f"fixed cost {x['fixed_ms_median']:.3g} ms a task"])
+    for flag, x in tp.get("startup", {}).items():
+        rows.append([f"`gammaswarm {flag}` against `import numpy`", _s(x["a_median_s"]), _s(x["b_median_s"]),
+                     "", f"{x['ratio_median']:.3g}x", ", ".join(f"{r:.3g}" for r in x["ratios"])])
+    out.append(_table(["what", "sweep / command", "simulate calls / numpy", "engine", "ratio", "pairs"], rows))
+    if "paper" in tp:
+        out += ["", f"Peak memory of the paper grid's sweep: {_bytes(tp['paper']['peak_rss_bytes'])} (one "
+                f"process); of its simulate calls in one process: {_bytes(tp['paper']['direct_peak_rss_bytes'])}."]
     return out + [""]
 
 

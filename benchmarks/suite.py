@@ -29,7 +29,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 from gammaswarm.params import ALGORITHM_NAMES as ALGORITHMS  # noqa: E402  (every registered one)
-MEASUREMENTS = ("batch", "quantile", "paper", "scaling", "compile", "baselines", "revisions", "calibrate")
+MEASUREMENTS = ("batch", "quantile", "paper", "throughput", "scaling", "compile", "baselines", "revisions",
+                "calibrate")
 
 # SPEC.md section 6 anchors (seconds per 10^7 ticks), shown beside our own baselines.
 SPEC_ANCHORS = {"numpy_s_per_1e7_ticks_64x50": 600.0, "python_s_per_1e7_tick_run": 60.0}
@@ -753,8 +754,10 @@ def run_suite(cfg: Config, previous: dict | None = None) -> dict:
     ok, why = engine_status()
     results["engine"] = {"available": ok, "status": why}
     from .revisions import measure_revisions
+    from .throughput import measure_throughput
 
     funcs = {"batch": measure_batch, "quantile": measure_quantile, "paper": measure_paper,
+             "throughput": measure_throughput,
              "scaling": measure_scaling, "compile": measure_compile, "baselines": measure_baselines,
              "revisions": lambda c: measure_revisions(c, REPO), "calibrate": measure_calibrate}
     needs_engine = {"batch", "quantile", "scaling"}

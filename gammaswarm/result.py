@@ -123,31 +123,32 @@ def _computed_columns(params: Params, r: RepRecord) -> dict:
 
 
 def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    rows = []
-    base = param_columns(params)
-    for i, r in enumerate(recs):
-        rep = first_rep + i
-        row = {"run_id": run_id(point, rep), "point": point, "rep": rep, "seed": seed}
-        row.update(base)
-        computed = _computed_columns(params, r)
-        for c in RUN_COLUMNS:
-            if not c.source:
-                value = computed[c.name]
-            elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
-                value = int(getattr(r, c.source))
-                value = value if value >= 0 else None
-            else:
-                value = int(getattr(r, c.source))
-            if c.per_area:
-                row.update({f"{c.name}_{k}": v for k, v in enumerate(value)})
-            else:
-                row[c.name] = value
-        rows.append(row)
-    df = pd.DataFrame(rows)
+    """One row per repetition. Built column by column (a list of each column's values,
+    the parameters' repeated): pandas converts each column once, where a list of row
+    dicts cost a sweep's small task more than its runs."""
+    n = len(recs)
+    reps = range(first_rep, first_rep + n)
+    cols: dict[str, list] = {"run_id": [run_id(point, rep) for rep in reps], "point": [point] * n,
+                             "rep": list(reps), "seed": [seed] * n}
+    cols.update({name: [value] * n for name, value in param_columns(params).items()})
+    computed = [_computed_columns(params, r) for r in recs]
+    nullable = set()
     for c in RUN_COLUMNS:
-        if c.dtype == "Int64":
-            df[c.name] = df[c.name].astype("Int64")
-    return df
+        if not c.source:
+            values = [d[c.name] for d in computed]
+        elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
+            values = [v if (v := int(getattr(r, c.source))) >= 0 else None for r in recs]
+        else:
+            values = [int(getattr(r, c.source)) for r in recs]
+        if c.per_area:
+            for k in range(params.n_areas):
+                cols[f"{c.name}_{k}"] = [v[k] for v in values]
+        else:
+            cols[c.name] = values
+            if c.dtype == "Int64":
+                nullable.add(c.name)
+    return pd.DataFrame({name: pd.array(values, dtype="Int64") if name in nullable else values
+                         for name, values in cols.items()}, index=pd.RangeIndex(n))
 
 
 def _stack(point: int, first_rep: int, lengths: list[int], columns: dict) -> pd.DataFrame:
@@ -315,8 +316,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> None:
 METADATA_KEY = b"gammaswarm"
 
 
-def _write_parquet(df: pd.DataFrame, tmp: str, metadata: dict | None) -> None:
-    table = pa.Table.from_pandas(df, preserve_index=False)
+def _write_parquet(df: pd.DataFrame | pa.Table, tmp: str, metadata: dict | None) -> None:
+    table = df if isinstance(df, pa.Table) else pa.Table.from_pandas(df, preserve_index=False)
     if metadata is not None:
         table = table.replace_schema_metadata(
             (table.schema.metadata or {}) | {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()})
@@ -325,8 +326,8 @@ def _write_parquet(df: pd.DataFrame, tmp: str, metadata: dict | None) -> None:
     pq.write_table(table, tmp, write_page_checksum=True)
 
 
-def stage_table(df: pd.DataFrame, path: Path, metadata: dict | None = None) -> Path:
-    """Write ``df`` as Parquet to a temporary name beside ``path`` (:func:`stage_write`);
+def stage_table(df: pd.DataFrame | pa.Table, path: Path, metadata: dict | None = None) -> Path:
+    """Write ``df`` (a DataFrame or an Arrow table) as Parquet to a temporary name beside ``path`` (:func:`stage_write`);
     ``metadata`` (a JSON-able dict) goes into the file's footer under ``gammaswarm``."""
     return stage_write(path, lambda tmp: _write_parquet(df, tmp, metadata))
 

@@ -114,12 +114,13 @@ def test_quick_suite_runs_and_renders(tmp_path):
     before = official.stat().st_mtime_ns if official.exists() else None
     out = tmp_path / "RESULTS.md"
     proc = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "--out", str(out)], cwd=REPO,
-                          capture_output=True, text=True, timeout=600,
+                          capture_output=True, text=True, timeout=900,
                           env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = out.read_text()
     for heading in ("## Machine", "## Targets", "## Batch of each algorithm",
-                    "## Fractional shapes: quintics against Halley", "## Paper grid", "## Scaling",
+                    "## Fractional shapes: quintics against Halley", "## Paper grid",
+                    "## Around the engine (`throughput`)", "## Scaling",
                     "## Compilation and cache", "## Per-tick baselines", "## Method"):
         assert heading in text, heading
     assert "| `dmmd` |" in text and "| numpy |" in text and "| python |" in text
@@ -127,7 +128,7 @@ def test_quick_suite_runs_and_renders(tmp_path):
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["mode"] == "quick"
     m = data["measurements"]
-    for name in ("batch", "quantile", "scaling", "compile", "baselines"):
+    for name in ("batch", "quantile", "scaling", "compile", "baselines", "throughput"):
         assert m[name]["status"] == "ok", (name, m[name])
     assert m["paper"]["status"] in ("ok", "skipped"), m["paper"]
     assert set(m["scaling"]) >= {"reps", "robots", "ticks", "areas"}

@@ -117,9 +117,19 @@ def test_sweep_in_this_process_stops_at_once(tmp_path, sig, code):
     assert not any("Traceback" in line for line in lines)
 
 
-def test_sweep_with_workers_stops_on_sigterm_to_the_job(tmp_path):
+def test_sweep_on_threads_stops_at_once(tmp_path):
     spec = write(tmp_path, LONG_SPEC)
     cmd = Command("sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "2")
+    cmd.busy()
+    rc, took, lines = cmd.stop(signal.SIGINT)
+    assert rc == 130 and lines[-1].startswith("interrupted: finished tasks are saved in "), lines
+    assert took < PROMPT_S, f"took {took:.2f} s"
+    assert not any("Traceback" in line for line in lines)
+
+
+def test_sweep_with_workers_stops_on_sigterm_to_the_job(tmp_path):
+    spec = write(tmp_path, LONG_SPEC)
+    cmd = Command("sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--processes")
     cmd.wait_for(lambda: len(cmd.lines) >= 1, "header line")
     cmd.wait_for(lambda: len(_descendants(cmd.proc.pid)) >= 2, "two workers")
     time.sleep(1.0)

@@ -38,10 +38,10 @@ def sweep_command(spec: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "gammaswarm", "sweep", str(spec), "--out", str(out), "--quiet", *extra]
 
 
-def start_and_wait_for_tasks(spec_file: Path, out: Path, tasks: int = 4) -> subprocess.Popen:
+def start_and_wait_for_tasks(spec_file: Path, out: Path, tasks: int = 4, *extra: str) -> subprocess.Popen:
     """A 2-worker sweep in its own session, returned once ``tasks`` task files exist (and
     the sweep still runs)."""
-    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2"), start_new_session=True,
+    proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2", *extra), start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
@@ -117,7 +117,7 @@ def test_sigkill_of_the_sweep_process_alone_leaves_no_worker_behind(tmp_path):
     spec_file = write(tmp_path, SPEC)
     spec = load_spec(spec_file)
     out = tmp_path / "killed"
-    proc = start_and_wait_for_tasks(spec_file, out)
+    proc = start_and_wait_for_tasks(spec_file, out, 4, "--processes")
     try:
         children = _descendants(proc.pid)
         os.kill(proc.pid, signal.SIGKILL)

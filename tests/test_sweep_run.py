@@ -4,6 +4,7 @@ schema per table; resume; refusing a different spec (issue 3, parts 3-6)."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -40,11 +41,52 @@ def assert_same_dataset(a: Path, b: Path, tables=TABLES) -> None:
         pd.testing.assert_frame_equal(sorted_table(a, table), sorted_table(b, table))
 
 
-def test_two_workers_and_another_block_size_give_the_same_dataset(spec, serial, tmp_path):
+@pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
+def test_two_workers_and_another_block_size_give_the_same_dataset(spec, serial, tmp_path, processes):
     out = tmp_path / "out"
-    run_sweep(spec.with_block(3), out, workers=2)
+    run_sweep(spec.with_block(3), out, workers=2, processes=processes)
     assert len(list((out / "runs").iterdir())) == 8  # 4 points x 2 blocks of 3
     assert_same_dataset(serial, out)
+    assert "GAMMASWARM_THREADS" not in os.environ  # the thread backend restores the environment
+
+
+def test_run_tasks_hands_back_the_tables_a_sweep_writes(spec, serial):
+    """The sweep's execution as a library: tasks in memory on threads, tables equal to the
+    files of a sweep directory, in any order of completion."""
+    from gammaswarm.sweep import run_tasks, task_inputs
+    from gammaswarm.sweep.dataset import plan_tasks
+
+    outputs = list(run_tasks(task_inputs(spec, plan_tasks(spec.with_block(2))), workers=2))
+    assert len(outputs) == 4 * 3 and all(o.staged is None for o in outputs)
+    for table in TABLES:
+        got = pd.concat([o.tables[table].to_pandas() for o in outputs], ignore_index=True)
+        keys = {"runs": ["run_id"], "timeseries": ["run_id", "tick"],
+                "samples": ["run_id", "robot", "area", "tick"], "robots": ["run_id", "robot"]}[table]
+        got = got.sort_values(keys, kind="stable").reset_index(drop=True)
+        pd.testing.assert_frame_equal(got, sorted_table(serial, table))
+
+
+def test_the_fast_schema_path_writes_what_the_slow_one_did(spec):
+    """conform_arrow is conform_table then pyarrow's from_pandas, to the last bit of the
+    schema's metadata, for every table, with padding to more areas and design columns."""
+    import pyarrow as pa
+
+    import gammaswarm as gs
+    from gammaswarm.sweep.dataset import _PLANS, _plan_key, conform_arrow, conform_table, design_columns
+
+    for point in spec.points:
+        res = gs.simulate(point.params, reps=3, seed=5, point=point.index, samples=True, robots=True,
+                          events=True)
+        extra = design_columns(spec, point.index)
+        for name in ("runs", "timeseries", "samples", "robots", "events"):
+            df, ex = getattr(res, name), None if name == "runs" else extra
+            for max_areas in (spec.max_areas, spec.max_areas + 2):
+                for part in (df, df.iloc[:0]):
+                    slow = pa.Table.from_pandas(conform_table(part, max_areas, ex), preserve_index=False)
+                    first, again = conform_arrow(part, max_areas, ex), conform_arrow(part, max_areas, ex)
+                    assert _PLANS[_plan_key(part, max_areas, ex or {})], (name, max_areas)  # the fast path
+                    assert first.equals(slow, check_metadata=True)
+                    assert again.equals(slow, check_metadata=True), (name, max_areas, len(part))
 
 
 def test_dask_local_cluster_gives_the_same_runs(spec, serial, tmp_path):

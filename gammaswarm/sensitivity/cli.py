@@ -22,8 +22,9 @@ def sensitivity(
     spec_file: Path = typer.Argument(..., metavar="FILE.toml", help="sensitivity file, see docs/sensitivity.md"),
     out: Path = typer.Option(..., "--out", help="output directory: the sweep dataset, sensitivity.toml "
                              "and sensitivity/ (resumed when it holds this study)"),
-    workers: Optional[int] = typer.Option(None, "--workers", help="worker processes (default: all cores); "
-                                          "1 runs in this process; with --scheduler local, Dask workers"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="tasks at once, on threads of this process "
+                                          "(default: all cores); 1 runs one task at a time on every "
+                                          "core; with --scheduler local, Dask workers"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                             help="run on the dask.distributed scheduler at ADDRESS "
                                                  "(tcp://host:8786), or 'local' to start a LocalCluster"),

@@ -1,7 +1,7 @@
 """Parameter sweeps: a TOML sweep file -> design points -> tasks -> a Parquet dataset.
 
 ``spec`` parses and validates sweep files, ``design`` expands grids, point lists and
-sampled designs, ``execute`` runs tasks here, on local processes or on Dask, ``dataset``
+sampled designs, ``execute`` runs tasks here (threads or local processes) or on Dask, ``dataset``
 owns the output directory (schema, manifest, resume), ``cli`` the ``sweep`` command.
 See ``docs/sweeps.md``.
 """
@@ -9,7 +9,7 @@ See ``docs/sweeps.md``.
 # Names are imported on first use, so that ``gammaswarm sweep --help`` (which imports
 # ``gammaswarm.sweep.cli``) loads neither NumPy nor pandas.
 _DEFINED_IN = {"SweepSpec": "spec", "DesignPoint": "spec", "load_spec": "spec", "parse_spec": "spec",
-               "run_sweep": "execute"}
+               "run_sweep": "execute", "run_tasks": "execute", "task_inputs": "execute"}
 
 __all__ = list(_DEFINED_IN)
 

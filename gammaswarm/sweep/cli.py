@@ -26,8 +26,11 @@ def sweep(
     out: str = typer.Option(..., "--out", metavar="DIR",
                             help="output directory (created; resumed when it holds this sweep)"),
     workers: Optional[int] = typer.Option(None, "--workers", parser=integer(1), metavar="INTEGER",
-                                          help="worker processes (default: all cores); "
-                                          "1 runs in this process; with --scheduler local, Dask workers"),
+                                          help="tasks at once, on threads of this process (default: "
+                                          "all cores); 1 runs one task at a time on every core; "
+                                          "with --scheduler local, Dask workers"),
+    processes: bool = typer.Option(False, "--processes", help="run the --workers in worker processes "
+                                   "instead of threads of this process"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                             help="run on the dask.distributed scheduler at ADDRESS "
                                                  "(tcp://host:8786), or 'local' to start a LocalCluster"),
@@ -57,7 +60,7 @@ def sweep(
     reporter = LogReporter() if quiet or not sys.stderr.isatty() else RichReporter()
     try:
         sweep_dir = run_sweep(spec, out_dir, workers=workers, scheduler=scheduler, overwrite=overwrite,
-                              reporter=reporter)
+                              reporter=reporter, processes=processes)
     except KeyboardInterrupt as e:
         exit_interrupted(e, f"{interrupt_verb(e)}: finished tasks are saved in {out_dir}; run the same "
                             f"command again to complete the sweep")
@@ -97,7 +100,7 @@ class RichReporter:
                 return Text(f"{speed:.1f} runs/s" if speed else "-- runs/s")
 
         self.console = make_console(stderr=True)
-        if "local" in backend or backend == "this process":
+        if "local" in backend or "this process" in backend:
             notes = [*notes, *filter(None, [compile_note(spec.loops)])]
         for note in notes:
             self.console.print(f"note: {note}", markup=False)

@@ -36,7 +36,7 @@ from ..result import (METADATA_KEY, TABLES, OutputError, atomic_write, check_wri
                       stage_table)
 from .spec import FORMAT, SweepSpec
 
-__all__ = ["Task", "SweepDir", "plan_tasks", "iter_tasks", "count_tasks", "conform_table",
+__all__ = ["Task", "SweepDir", "plan_tasks", "iter_tasks", "count_tasks", "conform_table", "conform_arrow",
            "design_columns", "summarize", "stage_task_files", "publish_task_files",
            "write_task_files", "verify_task_file"]
 
@@ -164,6 +164,82 @@ def conform_table(df: pd.DataFrame, max_areas: int, extra: dict | None = None) -
     return pd.DataFrame(out, index=pd.RangeIndex(n))
 
 
+# --- the same schema, fast --------------------------------------------------------------
+#
+# conform_table and pyarrow's from_pandas cost ~30 ms a task (per column dtype checks and
+# conversions, schema inference), more than the runs of a small task. The Arrow table of
+# a task's table is made instead column by column, by a plan that depends only on the
+# columns and dtypes it arrives with (the same for every task of a design point, and
+# mostly of a sweep). A plan is made from the slow path's own result and kept only when
+# it reproduces that result exactly, schema and pandas metadata included.
+
+_PLANS: dict = {}
+_MAX_PLANS = 1024
+
+
+@dataclass(frozen=True)
+class _Plan:
+    schema: object                        # pa.Schema, with the pandas metadata of the slow path
+    fields: tuple                         # (how, name) per column: "col", "extra", "pad", "false"
+
+
+def _plan_key(df: pd.DataFrame, max_areas: int, extra: dict) -> tuple:
+    return (tuple(df.columns), tuple(str(d) for d in df.dtypes), max_areas,
+            tuple((k, str(_kind_of(v))) for k, v in extra.items()))
+
+
+def _apply_plan(plan: _Plan, df: pd.DataFrame, extra: dict):
+    import pyarrow as pa
+
+    n = len(df)
+    columns = dict(df.items())  # one Series each (df[name] costs several times more)
+    arrays = []
+    for (how, name), field in zip(plan.fields, plan.schema):
+        if how == "col":
+            series = columns[name]
+            values = series.to_numpy() if isinstance(series.dtype, np.dtype) else series.array
+            arrays.append(pa.array(values, type=field.type, from_pandas=True))
+        elif how == "extra":
+            arrays.append(pa.array([extra[name]] * n, type=field.type, from_pandas=True))
+        elif how == "false":  # a padded bool column: conform_table's astype(bool) of None
+            arrays.append(pa.array(np.zeros(n, dtype=bool)))
+        else:
+            arrays.append(pa.nulls(n, field.type))
+    return pa.Table.from_arrays(arrays, schema=plan.schema)
+
+
+def conform_arrow(df: pd.DataFrame, max_areas: int, extra: dict | None = None):
+    """``pa.Table.from_pandas(conform_table(df, max_areas, extra), preserve_index=False)``:
+    a task's table in the sweep's schema, as the Arrow table that is written, the same
+    to the last bit of schema metadata, at a fraction of the cost (see ``_PLANS``)."""
+    import pyarrow as pa
+
+    extra = extra or {}
+    key = _plan_key(df, max_areas, extra)
+    plan = _PLANS.get(key)
+    if plan is not None and plan is not False:
+        return _apply_plan(plan, df, extra)
+    slow = pa.Table.from_pandas(conform_table(df, max_areas, extra), preserve_index=False)
+    if plan is None:
+        fields = []
+        for field in slow.schema:
+            if field.name in df.columns:
+                fields.append(("col", field.name))
+            elif field.name in extra:
+                fields.append(("extra", field.name))
+            else:
+                fields.append(("false" if pa.types.is_boolean(field.type) else "pad", field.name))
+        candidate = _Plan(slow.schema, tuple(fields))
+        try:
+            same = _apply_plan(candidate, df, extra).equals(slow, check_metadata=True)
+        except (pa.ArrowException, TypeError, ValueError):
+            same = False
+        if len(_PLANS) >= _MAX_PLANS:
+            _PLANS.clear()
+        _PLANS[key] = candidate if same else False
+    return slow
+
+
 def _kind_of(value) -> np.dtype:
     if isinstance(value, bool):
         return np.dtype(bool)
@@ -192,9 +268,8 @@ def _file_metadata(spec_hash: str, task: Task, table: str) -> dict:
     return {"spec_hash": spec_hash, "task": task.name, "table": table}
 
 
-def stage_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame],
-                     spec_hash: str) -> dict[str, str]:
-    """Write one task's tables to temporary files in their table directories (fsynced, not
+def stage_task_files(out: Path, task: Task, tables: dict, spec_hash: str) -> dict[str, str]:
+    """Write one task's tables (DataFrames or Arrow tables in the sweep's schema) to temporary files in their table directories (fsynced, not
     yet visible) and return ``table -> temporary file name``; :func:`publish_task_files`
     makes them the task's files."""
     staged: dict[str, str] = {}
@@ -217,7 +292,7 @@ def publish_task_files(out: Path, task: Task, staged: dict[str, str]) -> None:
         os.replace(out / name / staged[name], out / name / f"{task.name}.parquet")
 
 
-def write_task_files(out: Path, task: Task, tables: dict[str, pd.DataFrame], spec_hash: str) -> None:
+def write_task_files(out: Path, task: Task, tables: dict, spec_hash: str) -> None:
     """Write one task's tables (stage, then publish)."""
     publish_task_files(out, task, stage_task_files(out, task, tables, spec_hash))
 
@@ -469,7 +544,7 @@ class SweepDir:
         _atomic_text(self.out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
         self._last_manifest = time.monotonic()
 
-    def task_done(self, task: Task, tables: dict[str, pd.DataFrame] | None = None,
+    def task_done(self, task: Task, tables: dict | None = None,
                   staged: dict[str, str] | None = None) -> None:
         """Count a finished task: write its ``tables``, or publish the files a worker
         ``staged`` (:func:`stage_task_files`). Only this process publishes, so a worker
@@ -495,19 +570,27 @@ class SweepDir:
 
 def summarize(out: str | os.PathLike, spec: SweepSpec) -> pd.DataFrame:
     """One row per design point, from the runs dataset on disk (so a resumed sweep is
-    summarised whole): runs, mean accuracy, median end tick, timeouts, median events."""
+    summarised whole): runs, mean accuracy (of the runs where it is defined), median end
+    tick, timeouts, median events observed; grouped in one pass (a sweep of 10^4 points
+    is summarised in a blink)."""
     import pyarrow.dataset as ds
 
-    from ..analysis import DatasetError, summarize_runs
+    from ..tables import DatasetError
 
     try:
         runs = ds.dataset(Path(out) / "runs", format="parquet").to_table(
-            columns=["point", "accuracy", "end_tick", "reason", "events_observed",
-                     "all_decided_tick"]).to_pandas()
+            columns=["point", "accuracy", "end_tick", "reason", "events_observed"]).to_pandas()
     except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
         raise DatasetError(f"cannot read {Path(out) / 'runs'}: {str(e).splitlines()[0]}") from None
-    summary = pd.DataFrame([summarize_runs(g) | {"point": p} for p, g in runs.groupby("point")]
-                           ).set_index("point")
+    by = runs.groupby("point", sort=True)
+    summary = pd.DataFrame({
+        "runs": by.size(),
+        "accuracy_mean": by["accuracy"].mean(),
+        "end_tick_median": by["end_tick"].median().astype(float),
+        "timeouts": (runs["reason"] == "timeout").groupby(runs["point"]).sum().astype(int),
+        "events_median": by["events_observed"].median().astype(float),
+    })
+    summary.index.name = "point"
     for key in reversed(spec.design_keys):
         summary.insert(0, key, [param_columns(spec.points[p].params)[key] for p in summary.index])
     return summary.reset_index()

@@ -1,24 +1,39 @@
 """Running a sweep: tasks, where they run, and the loop that writes their results.
 
-A task is one design point and a block of repetitions. It runs anywhere (this process,
-a local worker process, a Dask worker) and calls :func:`gammaswarm.simulate` with the
-sweep seed and the point index, so its rows do not depend on where or when it ran. Its
-tables, in the sweep's schema, are written as soon as it finishes: by the worker itself
-on this machine, by this process for Dask tasks (a cluster needs no shared filesystem).
-A bounded number of tasks is in flight, so memory stays flat whatever the sweep's size.
+A task is one design point and a block of repetitions. It runs anywhere (a thread of
+this process, a local worker process, a Dask worker) and calls :func:`gammaswarm.simulate`
+with the sweep seed and the point index, so its rows do not depend on where or when it
+ran. Its tables, in the sweep's schema, are written as soon as it finishes: by the thread
+or worker itself on this machine, by this process for Dask tasks (a cluster needs no
+shared filesystem). A bounded number of tasks is in flight, so memory stays flat whatever
+the sweep's size.
 
-Local workers write their own files, under temporary names, and send back only those
-names: a pipe write that small is atomic, so a worker killed at any moment never leaves
-half a message in the pool's result pipe (on which ``ProcessPoolExecutor`` would wait
-forever). The sweep process renames the files into place, so only a live sweep adds a
-task. A worker exits by itself within a second of the sweep process's death, however it
-died (``kill -9`` included): it watches a pipe whose write end only the sweep process
-holds (``multiprocessing.parent_process().sentinel``) and the parent's pid.
+Local tasks run on threads of this process by default (:class:`ThreadBackend`): the
+engine releases the GIL, so two tasks on two threads use two cores, while the Python
+part of one task (its tables, their schema, the Parquet write) overlaps the other's
+engine; the packages are imported and the compiled loops loaded once, and the
+credible-interval tables of a ``ci_level`` are computed once for the sweep. With
+``processes=True`` (``--processes``) they run in worker processes instead.
+
+Threads and workers write their own files, under temporary names, and hand back only
+those names. The sweep process renames the files into place, so only a live sweep adds
+a task. Worker processes send nothing but those names through the pool's pipe (a write
+that small is atomic, so a worker killed at any moment never leaves half a message there,
+on which ``ProcessPoolExecutor`` would wait forever), and exit by themselves within a
+second of the sweep process's death, however it died (``kill -9`` included): they watch
+a pipe whose write end only the sweep process holds
+(``multiprocessing.parent_process().sentinel``) and the parent's pid.
+
+As a library: :func:`run_tasks` runs any list of :class:`TaskInput` on the same backends
+and yields each :class:`TaskOutput` (tables in memory, or files staged in a directory);
+:func:`run_sweep` runs a whole :class:`~gammaswarm.sweep.spec.SweepSpec` into its
+directory, resumably.
 """
 
 from __future__ import annotations
 
 import os
+import queue
 import shutil
 import signal
 import threading
@@ -31,12 +46,12 @@ from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
 from ..system import usable_cores
-from .dataset import (SweepDir, Task, conform_table, count_tasks, design_columns, iter_tasks,
+from .dataset import (SweepDir, Task, conform_arrow, count_tasks, design_columns, iter_tasks,
                       stage_task_files)
 from .spec import SweepSpec
 
-__all__ = ["TaskInput", "TaskOutput", "run_task", "run_sweep", "Reporter", "SweepAborted",
-           "default_workers"]
+__all__ = ["TaskInput", "TaskOutput", "run_task", "run_tasks", "run_sweep", "task_inputs", "Reporter",
+           "SweepAborted", "default_workers"]
 
 DASK_RETRIES = 3
 STOP_SIGNALS = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
@@ -62,7 +77,7 @@ class TaskInput:
 @dataclass
 class TaskOutput:
     task: Task
-    tables: dict | None   # table name -> DataFrame in the sweep's schema; None: staged
+    tables: dict | None   # table name -> pyarrow.Table in the sweep's schema; None: staged
     wall_s: float
     staged: dict | None = None  # table name -> temporary file name, for the sweep to publish
 
@@ -76,9 +91,9 @@ def run_task(inp: TaskInput) -> TaskOutput:
     res = simulate(inp.params, reps=t.reps, seed=inp.seed, point=t.point, first_rep=t.first_rep,
                    samples="samples" in inp.record, robots="robots" in inp.record,
                    events="events" in inp.record, trace="trace" in inp.record, engine=inp.engine)
-    tables = {"runs": conform_table(res.runs, inp.max_areas)}
+    tables = {"runs": conform_arrow(res.runs, inp.max_areas)}
     for name in inp.record:
-        tables[name] = conform_table(getattr(res, name), inp.max_areas, inp.extra)
+        tables[name] = conform_arrow(getattr(res, name), inp.max_areas, inp.extra)
     if inp.out is not None:
         staged = stage_task_files(Path(inp.out), t, tables, inp.spec_hash)
         return TaskOutput(t, None, time.perf_counter() - t0, staged)
@@ -161,6 +176,85 @@ class SerialBackend:
 
     def close(self, abort: bool = False) -> None:
         pass
+
+
+class ThreadBackend:
+    """``workers`` threads of this process, each running one task at a time; each task's
+    engine runs on ``cores // workers`` threads of its own (GAMMASWARM_THREADS, set for
+    the backend's life and restored after). The threads are daemons: a process that
+    stops does not wait for a task inside compiled code. What a task stages after the
+    sweep stopped is deleted, never published."""
+
+    local_files = True
+
+    def __init__(self, workers: int, memory_limit: int | None = None):
+        self.workers = workers
+        self.description = f"{workers} threads of this process"
+        env = {"GAMMASWARM_THREADS": str(max(1, usable_cores() // workers))}
+        if memory_limit is not None:  # each task's share of the machine (gammaswarm/memory.py)
+            env["GAMMASWARM_MEMORY_LIMIT"] = str(memory_limit)
+        self._saved = {name: os.environ.get(name) for name in env}
+        os.environ.update(env)
+        self._todo: queue.Queue = queue.Queue()
+        self._done: queue.Queue = queue.Queue()
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._work, name="gammaswarm-task", daemon=True)
+                         for _ in range(workers)]
+        with _stop_signals_blocked():  # only the main thread takes Ctrl-C
+            for thread in self._threads:
+                thread.start()
+
+    def _work(self) -> None:
+        while not self._stop.is_set():
+            item = self._todo.get()
+            if item is None:
+                return
+            try:
+                result = run_task(item)
+            except BaseException as e:  # handed to the sweep's thread
+                self._done.put((None, e))
+                continue
+            if self._stop.is_set() and result.staged and item.out is not None:
+                for name, tmp in result.staged.items():
+                    (Path(item.out) / name / tmp).unlink(missing_ok=True)
+                return
+            self._done.put((result, None))
+
+    def map_unordered(self, items: Iterable[TaskInput]) -> Iterator[TaskOutput]:
+        items = iter(items)
+        window = 2 * self.workers
+        pending = 0
+        for item in items:
+            self._todo.put(item)
+            pending += 1
+            if pending >= window:
+                break
+        while pending:
+            try:
+                result, error = self._done.get(timeout=0.1)  # short waits: Ctrl-C is seen at once
+            except queue.Empty:
+                continue
+            pending -= 1
+            if error is not None:
+                raise error
+            yield result
+            nxt = next(items, None)
+            if nxt is not None:
+                self._todo.put(nxt)
+                pending += 1
+
+    def close(self, abort: bool = False) -> None:
+        self._stop.set()
+        for _ in self._threads:
+            self._todo.put(None)
+        if not abort:
+            for thread in self._threads:
+                thread.join()
+        for name, value in self._saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 class ProcessBackend:
@@ -333,10 +427,16 @@ def _check_workers(workers) -> int:
     return workers
 
 
-def make_backend(workers: int, scheduler: str | None, client=None, memory_limit: int | None = None):
+def make_backend(workers: int, scheduler: str | None, client=None, memory_limit: int | None = None,
+                 processes: bool = False):
+    """Where tasks run: Dask (``scheduler`` or ``client``), else this process (one task
+    at a time on every core for ``workers == 1``, else ``workers`` threads), or
+    ``workers`` local processes with ``processes``."""
     if client is not None or scheduler:
         return DaskBackend(scheduler, workers, client, memory_limit=memory_limit)
-    return SerialBackend() if workers == 1 else ProcessBackend(workers, memory_limit)
+    if workers == 1:
+        return SerialBackend()
+    return ProcessBackend(workers, memory_limit) if processes else ThreadBackend(workers, memory_limit)
 
 
 def memory_plan(spec: SweepSpec, workers: int, scheduler: str | None = None,
@@ -367,11 +467,41 @@ class Reporter:
     def stop(self) -> None: ...
 
 
+def task_inputs(spec: SweepSpec, tasks: Iterable[Task], out: str | os.PathLike | None = None) -> Iterator[TaskInput]:
+    """The :class:`TaskInput` of each of ``tasks`` of ``spec``: files staged in ``out``
+    (a sweep directory), or tables handed back when ``out`` is None."""
+    target = None if out is None else str(out)
+    for task in tasks:
+        yield TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
+                        engine=spec.engine, record=spec.record, max_areas=spec.max_areas,
+                        extra=design_columns(spec, task.point), out=target, spec_hash=spec.hash)
+
+
+def run_tasks(inputs: Iterable[TaskInput], *, workers: int | None = None, scheduler: str | None = None,
+              client=None, processes: bool = False) -> Iterator[TaskOutput]:
+    """Run tasks and yield each :class:`TaskOutput` as it finishes (in any order): the
+    sweep's execution as a library, for callers that want the tables rather than a sweep
+    directory (``TaskInput.out=None``: ``TaskOutput.tables`` holds one ``pyarrow.Table``
+    per table, in the sweep's schema; ``.to_pandas()`` gives DataFrames). ``workers``,
+    ``scheduler``, ``client`` and ``processes`` choose the backend as for
+    :func:`run_sweep`. A task's rows depend only on its input, never on the backend.
+    Closing the generator early (or an exception) stops the backend."""
+    backend = make_backend(_check_workers(workers), scheduler, client, processes=processes)
+    complete = False
+    try:
+        yield from backend.map_unordered(inputs)
+        complete = True
+    finally:
+        backend.close(abort=not complete)
+
+
 def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = None,
               scheduler: str | None = None, client=None, overwrite: bool = False,
-              reporter: Reporter | None = None) -> SweepDir:
+              reporter: Reporter | None = None, processes: bool = False) -> SweepDir:
     """Run (or finish) ``spec`` into ``out``; returns the directory once every task is on
-    disk. Rerunning after any interruption completes only the missing tasks."""
+    disk. Rerunning after any interruption completes only the missing tasks. Local tasks
+    run on ``workers`` threads of this process (default: one per core), or on as many
+    worker processes with ``processes``; ``scheduler``/``client``: on Dask."""
     reporter = reporter or Reporter()
     workers = _check_workers(workers)
     local_workers = min(workers, count_tasks(spec))
@@ -386,7 +516,8 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
     try:
         try:
             backend = (make_backend(min(workers, n_tasks), scheduler, client,
-                                    share if local_workers > 1 else None) if n_tasks else None)
+                                    share if local_workers > 1 else None, processes=processes)
+                       if n_tasks else None)
         except BaseException:
             if fresh:  # e.g. no scheduler at that address: leave nothing behind
                 sweep_dir.close(complete=False)
@@ -396,13 +527,7 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
                        tasks_total=sweep_dir.tasks_total, tasks_done=sweep_dir.tasks_done,
                        runs_done=sweep_dir.runs_done, notes=sweep_dir.notes)
         if backend is not None:
-            max_areas = spec.max_areas
-            target = str(sweep_dir.out) if backend.local_files else None
-            inputs = (TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
-                                engine=spec.engine, record=spec.record, max_areas=max_areas,
-                                extra=design_columns(spec, task.point), out=target,
-                                spec_hash=spec.hash)
-                      for task in iter_tasks(spec, done))
+            inputs = task_inputs(spec, iter_tasks(spec, done), sweep_dir.out if backend.local_files else None)
             for result in backend.map_unordered(inputs):
                 sweep_dir.task_done(result.task, result.tables, result.staged)
                 reporter.task_done(result.task, result.wall_s)
