@@ -39,7 +39,7 @@ def main(argv: list[str]) -> int:
 
     spec = _spec(path)
     tasks = plan_tasks(spec)
-    record = {name: name in spec.record for name in ("samples", "robots", "events")}
+    record = {name: name in spec.record for name in ("samples", "robots", "events", "trace")}
     t0 = time.perf_counter()
     engine = 0.0
     if mode == "direct":

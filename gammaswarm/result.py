@@ -24,11 +24,11 @@ from . import codes
 from .errors import OutputError
 from .outputs import RUN_COLUMNS
 from .params import PARAMETERS, Params, correct_area_of
+from .tables import TABLES
 
 REASON_CODE = codes.REASONS
 #: reason names by code (the runs table's ``reason`` column)
 REASONS = tuple(sorted(REASON_CODE, key=REASON_CODE.get))
-TABLES = ("runs", "timeseries", "samples", "robots", "events", "trace")
 #: the trace's phase column, by code (codes.NESTING .. codes.LOST, codes.EVENT_ROW)
 TRACE_PHASES = tuple(sorted(codes.TRACE_PHASES, key=codes.TRACE_PHASES.get))
 

@@ -16,7 +16,8 @@ if TYPE_CHECKING:
 
 __all__ = ["TABLES", "DatasetError", "load_table", "parquet_files", "arrow_dataset"]
 
-TABLES = ("runs", "timeseries", "samples", "robots", "events")
+#: every table a dataset can hold (``gammaswarm.result`` and ``analysis`` use this one)
+TABLES = ("runs", "timeseries", "samples", "robots", "events", "trace")
 
 
 class DatasetError(ConfigError):

@@ -76,9 +76,9 @@ def test_the_fast_schema_path_writes_what_the_slow_one_did(spec):
 
     for point in spec.points:
         res = gs.simulate(point.params, reps=3, seed=5, point=point.index, samples=True, robots=True,
-                          events=True)
+                          events=True, trace=True)
         extra = design_columns(spec, point.index)
-        for name in ("runs", "timeseries", "samples", "robots", "events"):
+        for name in ("runs", "timeseries", "samples", "robots", "events", "trace"):
             df, ex = getattr(res, name), None if name == "runs" else extra
             for max_areas in (spec.max_areas, spec.max_areas + 2):
                 for part in (df, df.iloc[:0]):

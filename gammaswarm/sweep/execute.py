@@ -94,6 +94,7 @@ def run_task(inp: TaskInput) -> TaskOutput:
     tables = {"runs": conform_arrow(res.runs, inp.max_areas)}
     for name in inp.record:
         tables[name] = conform_arrow(getattr(res, name), inp.max_areas, inp.extra)
+    del res  # the DataFrames: only the Arrow tables are written (memory with tasks on threads)
     if inp.out is not None:
         staged = stage_task_files(Path(inp.out), t, tables, inp.spec_hash)
         return TaskOutput(t, None, time.perf_counter() - t0, staged)
