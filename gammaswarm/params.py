@@ -107,6 +107,9 @@ def _p(default: Any, help: str, shape: str = "scalar", choices: tuple[str, ...] 
 from . import codes
 from .algorithms import ALGORITHMS
 
+#: the largest max_ticks (and rate_changes tick): the engine's clock and keys
+MAX_TICKS = 2**40
+
 ALGORITHM_NAMES = tuple(ALGORITHMS)
 
 
@@ -127,9 +130,11 @@ class Params:
     # --- the hazard world (gammaswarm/engine/world.py) ---------------------------
     hazard: str = _p("poisson", "hazard process of each area: poisson, or weibull renewal gaps",
                      codes=codes.HAZARDS)
-    weibull_shape: float = _p(1.0, "Weibull shape beta of the gaps (hazard = weibull); mean gap 1/rate",
-                              lo=0.01, hi=1000)
-    rate_changes: tuple = _p((), "rows [tick, rate_0, ..]: from that tick the rates are the row's",
+    weibull_shape: float = _p(1.0, "Weibull shape beta of the gaps (hazard = weibull); mean gap 1/rate; below 0.1 "
+                              "the mean is carried by ever rarer gaps (docs/model.md)",
+                              lo=0.1, hi=1000)
+    rate_changes: tuple = _p((), "rows [tick, rate_0, ..]: from that tick the rates are the row's; ticks whole, "
+                             "increasing, <= 2^40",
                              shape="schedule", loop="extensions", off=())
     detect_prob: float = _p(1.0, "probability that a measuring robot notices each real event",
                             lo=0, lo_open=True, hi=1, loop="extensions", off=1.0)
@@ -141,8 +146,10 @@ class Params:
     init_wait_max: int = _p(500, "first nest stay is uniform in [1, init_wait_max]", lo=1)
     travel_ticks: int = _p(100, "duration of Leaving and of Returning", lo=1)
     # --- belief ------------------------------------------------------------------
-    prior_a: float = _p(2.0, "prior shape a of InvGamma(a, b) on the mean interarrival time",
-                        lo=0, lo_open=True)
+    prior_a: float = _p(2.0, "prior shape a of InvGamma(a, b) on the mean interarrival time; "
+                        "below 1 it must keep the prior's interval within double precision "
+                        "(>= 0.0054 at ci_level 0.95, docs/model.md); at most 1e6 (the quantiles' "
+                        "accuracy)", lo=0, lo_open=True, hi=1e6)
     prior_b: float = _p(4000.0, "prior scale b (ticks)", lo=0, lo_open=True)
     estimator: str = _p("interarrival", "belief update: interarrival (paper) or exposure (a+=n, b+=t_obs)",
                         codes=codes.ESTIMATORS, loop="extensions", off="interarrival")
@@ -198,7 +205,7 @@ class Params:
     # --- run control -------------------------------------------------------------
     termination: str = _p("consensus", "stop at consensus, opinion (no robot undecided), or none",
                           codes=codes.TERMINATIONS)
-    max_ticks: int = _p(10_000_000, "cap on run length (ticks)", lo=1, hi=2**40)
+    max_ticks: int = _p(10_000_000, "cap on run length (ticks)", lo=1, hi=2**40)  # = MAX_TICKS
     record_every: int = _p(10_000, "timeseries sampling period (ticks)", lo=1)
 
     # -------------------------------------------------------------------------------
@@ -275,9 +282,28 @@ def _type_name(f: dataclasses.Field) -> str:
 
 
 def _number(name: str, x: Any, what: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise ConfigError(f"{name}: {what} must be a finite number, got {x!r}")
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
+        raise ConfigError(f"{name}: {what} must be a finite number, got {_show(x)}")
     return float(x)
+
+
+def _finite(x: int | float) -> bool:
+    """math.isfinite, false (not OverflowError) for an int beyond any float."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def _show(x: Any) -> str:
+    """A number for a message: an int of hundreds of digits as its order of magnitude."""
+    if isinstance(x, int) and not isinstance(x, bool) and abs(x) >= 10**21:
+        return f"{'-' if x < 0 else ''}~1e{int(math.log10(abs(x)))}"
+    return repr(x)
+
+
+#: the largest int an integer parameter takes (the engine's int64)
+MAX_INT = 2**63 - 1
 
 
 def _list(name: str, value: Any, what: str) -> list:
@@ -293,12 +319,12 @@ def _per_area(name: str, value: Any, meta: Mapping) -> tuple:
     out = []
     for x in items:
         try:
-            if not math.isfinite(x):
+            if not _finite(x):
                 raise ConfigError("")
             out.append(_bounded(name, float(x), meta))
         except ConfigError:
             raise ConfigError(f"{name} must be finite and {'>' if meta['lo_open'] else '>='} {meta['lo']}, "
-                              f"got {x!r}") from None
+                              f"got {_show(x)}") from None
     out = tuple(out)
     if len(out) < 2:
         raise ConfigError(f"{name} needs at least two areas, got {len(out)}")
@@ -314,8 +340,9 @@ def _schedule(name: str, value: Any) -> tuple:
         if len(row) < 3:
             raise ConfigError(f"{name}: row {row!r} needs a tick and a rate per area")
         tick = _number(name, row[0], "a change tick")
-        if not tick.is_integer() or tick < 0:
-            raise ConfigError(f"{name}: change ticks must be whole and >= 0, got {row[0]!r}")
+        if not tick.is_integer() or tick < 0 or tick > MAX_TICKS:
+            raise ConfigError(f"{name}: change ticks must be whole, >= 0 and <= {MAX_TICKS} (the "
+                              f"largest max_ticks), got {_show(row[0])}")
         rates = tuple(_number(name, x, "a rate") for x in row[1:])
         if min(rates) <= 0:
             raise ConfigError(f"{name}: rates must be > 0, got row {row!r}")
@@ -329,9 +356,9 @@ def _schedule(name: str, value: Any) -> tuple:
 def _bounded(name: str, value: Any, meta: Mapping) -> Any:
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
-        raise ConfigError(f"{name} must be {'>' if meta['lo_open'] else '>='} {lo}, got {value!r}")
+        raise ConfigError(f"{name} must be {'>' if meta['lo_open'] else '>='} {lo}, got {_show(value)}")
     if hi is not None and (value > hi or (meta["hi_open"] and value == hi)):
-        raise ConfigError(f"{name} must be {'<' if meta['hi_open'] else '<='} {hi}, got {value!r}")
+        raise ConfigError(f"{name} must be {'<' if meta['hi_open'] else '<='} {hi}, got {_show(value)}")
     return value
 
 
@@ -355,9 +382,13 @@ def _coerce(name: str, value: Any) -> Any:
             value = int(value)
         if not isinstance(value, int):
             raise ConfigError(f"{name} must be an integer, got {value!r}")
+        if abs(value) > MAX_INT and meta.get("hi") is None:
+            raise ConfigError(f"{name} must be <= {MAX_INT} (int64), got {_show(value)}")
     elif isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{name} must be a number, got {value!r}")
+        if not _finite(value):
+            raise ConfigError(f"{name} must be finite, got {_show(value)}")
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(f"{name} must be finite, got {value!r}")
@@ -422,28 +453,56 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     return p
 
 
-#: most hazard events (or false alarms) a run may be expected to draw; beyond it a run
-#: would take hours, so the configuration is refused up front
-MAX_EXPECTED_EVENTS = 1e9
-
-
 def _check_world(p: Params) -> None:
-    """Cross-checks of the hazard world that single values cannot show."""
+    """Cross-checks of the hazard world that single values cannot show, the priors'
+    reach in double precision, and the work one repetition may take (budget.py)."""
     K = p.n_areas
     for row in p.rate_changes:
         if len(row) != K + 1:
             raise ConfigError(f"rate_changes: row {list(row)} has {len(row) - 1} rates; "
                               f"rates has {K} areas")
-    top = max([max(p.rates)] + [max(row[1:]) for row in p.rate_changes])
-    expected = top * p.max_ticks
-    if expected > MAX_EXPECTED_EVENTS:
-        raise ConfigError(f"a rate of {top:g} per tick over max_ticks={p.max_ticks} means ~{expected:.2g} "
-                          f"events per area; at most {MAX_EXPECTED_EVENTS:.0e} are allowed")
-    spurious = p.false_alarm_rate * p.max_ticks * p.n_robots
-    if spurious > MAX_EXPECTED_EVENTS:
-        raise ConfigError(f"false_alarm_rate={p.false_alarm_rate:g} with {p.n_robots} robots over "
-                          f"max_ticks={p.max_ticks} means up to ~{spurious:.2g} false alarms; at most "
-                          f"{MAX_EXPECTED_EVENTS:.0e} are allowed")
+    _check_prior(p)
+    from .budget import check_work
+    check_work(p)
+
+
+#: the prior's credible interval must end within [TINY_QUANTILE, 1 / TINY_QUANTILE] of
+#: gammaincinv's scale: beyond it the quantile is subnormal (inaccurate) or zero (an
+#: interval end of infinity), docs/model.md, "Numerical notes"
+TINY_QUANTILE = 1e-300
+
+
+def _log_lower_quantile(a: float, level: float) -> float:
+    """ln gammaincinv(a, (1 - level) / 2) for a < 1, from P(a, x) ~ x^a / Gamma(a + 1)
+    (exact to a relative 1e-3 of the logarithm where the quantile is below 1e-10)."""
+    return (math.log((1.0 - level) / 2.0) + math.lgamma(a + 1.0)) / a
+
+
+def _prior_a_min(level: float, log_floor: float) -> float:
+    lo, hi = 1e-12, 1.0
+    for _ in range(200):
+        mid = math.sqrt(lo * hi)
+        if _log_lower_quantile(mid, level) < log_floor:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _check_prior(p: Params) -> None:
+    """A prior shape below 1 puts the upper end of the prior's interval at
+    prior_b / gammaincinv(prior_a, (1 - level)/2), which leaves double precision fast
+    (at level 0.95: ~10^-1600 for prior_a = 0.001)."""
+    if p.prior_a >= 1.0:
+        return
+    log_floor = math.log(TINY_QUANTILE) + max(0.0, math.log(p.prior_b))
+    for name in ("ci_level", "separation_level"):
+        level = getattr(p, name)
+        if _log_lower_quantile(p.prior_a, level) < log_floor:
+            raise ConfigError(f"prior_a={p.prior_a:g} with {name}={level} and prior_b={p.prior_b:g} "
+                              f"puts the prior's interval end beyond double precision; prior_a "
+                              f"must be >= {_prior_a_min(level, log_floor):.3g} here "
+                              f"(docs/model.md, \"Numerical notes\")")
 
 
 def _check_rules(p: Params) -> None:
@@ -469,6 +528,8 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except ValueError:  # an integer of more than 4300 digits (Python's int limit)
+        raise ConfigError(f"value {text[:20]}... is too long a number") from None
 
 
 def parse_assignment(item: str) -> tuple[str, Any]:

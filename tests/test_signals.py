@@ -22,7 +22,8 @@ from test_sweep_kill import _descendants, _running  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 
-# minutes of compiled work per repetition: 20000 robots, 10^7 ticks, no early stop
+# minutes of compiled work per repetition: 20000 robots, 10^7 ticks, no early stop (beyond
+# the work limit, docs/model.md "Work budget": the commands run with GAMMASWARM_WORK_LIMIT=inf)
 LONG = ["--set", "n_robots=20000", "--termination", "none"]
 LONG_SPEC = """
 reps = 8
@@ -52,7 +53,8 @@ class Command:
     def __init__(self, *args: str):
         self.proc = subprocess.Popen([sys.executable, "-m", "gammaswarm", *args], start_new_session=True,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                     env=os.environ | {"COLUMNS": "40"}, preexec_fn=_default_sigint)
+                                     env=os.environ | {"COLUMNS": "40", "GAMMASWARM_WORK_LIMIT": "inf"},
+                                     preexec_fn=_default_sigint)
         self.lines: list[str] = []
         self.reader = threading.Thread(target=lambda: self.lines.extend(self.proc.stderr), daemon=True)
         self.reader.start()
