@@ -36,7 +36,7 @@ import numpy as np
 from .params import ConfigError, Params
 
 __all__ = ["RepMemory", "rep_memory", "memory_limit", "format_bytes", "batch_reps", "check_run",
-           "check_trace", "trace_limit", "ENV_LIMIT", "ENV_TRACE_LIMIT", "TRACE_LIMIT"]
+           "check_rerun", "record_rows", "check_trace", "trace_limit", "ENV_LIMIT", "ENV_TRACE_LIMIT", "TRACE_LIMIT"]
 
 ENV_LIMIT = "GAMMASWARM_MEMORY_LIMIT"
 ENV_TRACE_LIMIT = "GAMMASWARM_TRACE_LIMIT"
@@ -65,37 +65,73 @@ def _buffer_bytes(buffers) -> int:
     return sum(math.prod(a.shape[1:]) * a.itemsize for a in buffers)
 
 
-def _engine_bytes(p: Params, samples: bool, events: bool, trace: bool = False) -> int:
-    from .engine.layout import (allocate_output, allocate_state, event_capacity_guess,
-                                sample_capacity_guess, trace_capacity_guess)
+def record_rows(p: Params, samples: bool, events: bool, trace: bool = False) -> tuple[int, int, int]:
+    """Rows of samples, of events and of trace state changes one repetition is sized for:
+    what the engine makes room for at first (``layout.sample_capacity_guess``,
+    ``event_capacity_guess``, at most 5·10^6 each; ``trace_capacity_guess``), or, for a
+    run that cannot stop before ``max_ticks`` (``termination = none``), the most samples
+    and events it can record there when that is more: every robot watching the busiest
+    area (samples), every area's events (events). A run that stops at consensus and
+    records more than its room is rerun with room only when :func:`check_rerun` finds
+    it fits. The trace's events are the events log's."""
+    from .engine.layout import event_capacity_guess, sample_capacity_guess, trace_capacity_guess
 
+    s = sample_capacity_guess(p) if samples else 0
+    e = event_capacity_guess(p) if events or trace else 0
+    t = trace_capacity_guess(p) if trace else 0
+    if p.termination == "none":
+        top = max([max(p.rates)] + [max(row[1:]) for row in p.rate_changes])
+        if samples:
+            s = max(s, int(min(p.n_robots * (top + p.false_alarm_rate) * p.max_ticks, 2.0**62)))
+        if events or trace:
+            e = max(e, int(min(1.5 * top * p.n_areas * p.max_ticks + 64, 2.0**62)))
+    return s, e, t
+
+
+#: bytes of the engine's buffers per sample (robot, area, tick, x, from_arrival), per
+#: event (tick, area, watchers) and per trace row (tick, robot, phase, area, opinion):
+#: engine/layout.py, allocate_output
+SAMPLE_BUFFER_BYTES = 4 * INT + 1
+EVENT_BUFFER_BYTES = 3 * INT
+TRACE_BUFFER_BYTES = 5 * INT
+SAMPLE_ROW_BYTES = 8 * INT       # run_id point rep robot area tick x from_arrival
+EVENT_ROW_BYTES = 7 * INT        # run_id point rep seed tick area watchers
+TRACE_ROW_BYTES = 8 * INT        # run_id point rep tick robot phase area opinion
+#: most rows one table of one call may have: a Parquet file's pages and pyarrow's string
+#: column (run_id) count in int32
+MAX_TABLE_ROWS = 2**31 - 1
+
+
+def _engine_bytes(p: Params, samples: bool, events: bool, trace: bool = False) -> int:
+    from .engine.layout import allocate_output, allocate_state
+
+    s, e, t = record_rows(p, samples, events, trace)
+    if s * SAMPLE_BUFFER_BYTES + e * EVENT_BUFFER_BYTES + t * TRACE_BUFFER_BYTES >= 2**62:
+        return 2**63
     u64 = np.uint64
     try:
         st = allocate_state(p, 0, np.zeros((0, 4), u64), np.zeros((0, p.n_areas, 4), u64),
                             np.zeros((0, 4), u64))
-        out = allocate_output(p, 0, sample_capacity_guess(p) if samples else 0,
-                              event_capacity_guess(p) if events or trace else 0,
-                              trace_capacity_guess(p) if trace else 0)
+        out = allocate_output(p, 0, s, e, t)
     except (ValueError, OverflowError, MemoryError):  # a dimension beyond what numpy can index
         return 2**63
     return _buffer_bytes(st) + _buffer_bytes(out)
 
 
 def _table_bytes(p: Params, samples: bool, robots: bool, events: bool, trace: bool = False) -> int:
-    from .engine.layout import (event_capacity_guess, sample_capacity_guess, timeseries_rows,
-                                trace_capacity_guess)
+    from .engine.layout import timeseries_rows
 
     K = p.n_areas
+    s, e, t = record_rows(p, samples, events, trace)
     rows = RUNS_ROW_BYTES
     rows += timeseries_rows(p) * (6 + K) * INT           # run_id point rep tick n_undecided n_k events
-    if samples:
-        rows += sample_capacity_guess(p) * 8 * INT       # run_id point rep robot area tick x from_arrival
+    rows += s * SAMPLE_ROW_BYTES
     if robots:
         rows += p.n_robots * (5 + 4 * K) * INT           # run_id point rep robot opinion a_k b_k events_k visits_k
     if events:
-        rows += event_capacity_guess(p) * 7 * INT        # run_id point rep seed tick area watchers
+        rows += e * EVENT_ROW_BYTES
     if trace:
-        rows += (trace_capacity_guess(p) + event_capacity_guess(p)) * 8 * INT  # run_id point rep tick robot phase area opinion
+        rows += (t + e) * TRACE_ROW_BYTES
     return rows
 
 
@@ -114,12 +150,7 @@ def _signature(p: Params, samples: bool, robots: bool, events: bool = False,
         from .params import PARAMETERS
         _INTEGERS = attrgetter(*(n for n, f in PARAMETERS.items() if isinstance(f.default, int)))
     ints = _INTEGERS(p)
-    capacities = None
-    if samples or events or trace:
-        from .engine.layout import event_capacity_guess, sample_capacity_guess, trace_capacity_guess
-        capacities = (sample_capacity_guess(p) if samples else 0,
-                      event_capacity_guess(p) if events or trace else 0,
-                      trace_capacity_guess(p) if trace else 0)
+    capacities = record_rows(p, samples, events, trace) if samples or events or trace else None
     return ints, p.n_areas, samples, robots, events, trace, capacities
 
 
@@ -253,6 +284,8 @@ def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = Fa
     limit (``reps`` when all fit); raise ConfigError when not even one does, or when the
     tables of all ``reps`` (kept together in the result) do not."""
     lim, source = limit or memory_limit()
+    if samples or events or trace:
+        _check_rows(p, reps, samples, events, trace)
     m = rep_memory(p, samples=samples, robots=robots, events=events, trace=trace)
     if m.peak > lim:
         raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots, events, trace))
@@ -264,6 +297,41 @@ def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = Fa
                           f"memory, more than the {format_bytes(lim)} available ({source}); run "
                           f"fewer repetitions at a time (a sweep file streams them to disk)")
     return max(1, min(reps, (lim - kept) // m.peak))
+
+
+def _check_rows(p: Params, reps: int, samples: bool, events: bool, trace: bool = False) -> None:
+    """Refuse records whose table would exceed what one Parquet file takes."""
+    s, e, t = record_rows(p, samples, events, trace)
+    for name, rows in (("samples", s), ("events", e if events else 0), ("the trace", t + e if trace else 0)):
+        if rows and rows * min(reps, 64) > MAX_TABLE_ROWS:
+            raise ConfigError(f"recording {name} may give ~{rows:.3g} rows a repetition, more than the "
+                              f"{MAX_TABLE_ROWS} rows one Parquet table takes in a block of "
+                              f"{min(reps, 64)} repetitions; lower max_ticks or n_robots")
+
+
+def check_rerun(p: Params, reps: int, reruns: int, sample_rows: int, event_rows: int,
+                held: int, trace_rows: int = 0) -> None:
+    """Before the engine reruns ``reruns`` of ``reps`` repetitions whose samples, events
+    or trace overflowed their room, with room for ``sample_rows``, ``event_rows`` and
+    ``trace_rows`` each (``held``: bytes of the buffers it holds already): refuse
+    (ConfigError, one line) when those buffers and the records' tables would not fit the
+    memory limit, or a table would exceed what one Parquet file takes."""
+    lim, source = memory_limit()
+    need = (held + reruns * (sample_rows * SAMPLE_BUFFER_BYTES + event_rows * EVENT_BUFFER_BYTES
+                             + trace_rows * TRACE_BUFFER_BYTES)
+            + TABLE_COPIES * reps * (sample_rows * SAMPLE_ROW_BYTES + event_rows * EVENT_ROW_BYTES
+                                     + trace_rows * TRACE_ROW_BYTES))
+    rows = max(sample_rows, event_rows, trace_rows + event_rows if trace_rows else 0) * reps
+    what = " and ".join(f"{n:,} {name}" for name, n in (("samples", sample_rows), ("events", event_rows),
+                                                         ("trace rows", trace_rows)) if n)
+    if rows > MAX_TABLE_ROWS:
+        raise ConfigError(f"a repetition recorded up to {what}: {reps} of them make more than the "
+                          f"{MAX_TABLE_ROWS} rows one Parquet table takes; lower max_ticks or record less")
+    if need > lim:
+        raise ConfigError(f"a repetition recorded up to {what}, more than sized for; recording "
+                          f"them needs about {format_bytes(need)} of memory, more than the "
+                          f"{format_bytes(lim)} available ({source}); lower max_ticks, record less, "
+                          f"or raise {ENV_LIMIT}")
 
 
 def worker_share(p: Params, reps: int, workers: int, *, samples: bool = False, robots: bool = False,
