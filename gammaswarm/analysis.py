@@ -103,6 +103,58 @@ class Dataset:
         return load_table(self.path, table, columns=columns, run_ids=run_ids, filters=filters)
 
 
+_RUNS_COLUMNS = ("run_id", "point", "rep", "end_tick", "reason", "accuracy", "algorithm", "env",
+                 "rates", "termination")
+
+
+def _check_files(path: Path) -> None:
+    """Refuse a dataset with an empty (0-byte) table file: a damaged copy, not a table."""
+    for table in TABLES:
+        for f in _parquet_files(path / table):
+            try:
+                empty = f.stat().st_size == 0
+            except OSError:
+                continue
+            if empty:
+                raise DatasetError(f"{f} is empty (0 bytes), not a Parquet file: the dataset is "
+                                   f"damaged; remove the file or write the dataset again")
+
+
+def _foreign_runs(folder: Path, missing: list[str]) -> str:
+    """The message for a runs table whose rows lack gammaswarm's columns: which file."""
+    import pyarrow.parquet as pq
+
+    for f in _parquet_files(folder):
+        try:
+            names = set(pq.read_schema(f).names)
+        except (OSError, ValueError):
+            return f"{f} is not a readable Parquet file; remove it from {folder}"
+        lacks = [c for c in _RUNS_COLUMNS if c not in names]
+        if lacks:
+            return (f"{f} is not a gammaswarm runs file (it has no {', '.join(lacks[:3])} column"
+                    f"{'s' if len(lacks) > 1 else ''}); move it out of {folder}")
+    return f"{folder} is not a gammaswarm runs table (no {', '.join(missing) or 'run_id values'})"
+
+
+def _repeated_runs(folder: Path, runs: pd.DataFrame) -> str:
+    """The message for a runs table that holds a run twice: the files of another dataset
+    (or a copy) side by side."""
+    import pyarrow.parquet as pq
+
+    twice = runs.loc[runs["run_id"].duplicated(), "run_id"].iloc[0]
+    files = []
+    for f in _parquet_files(folder):
+        try:
+            ids = pq.read_table(f, columns=["run_id"]).column("run_id").to_pylist()
+        except (OSError, ValueError, KeyError):
+            continue
+        if twice in ids:
+            files.append(f.name)
+    where = f" ({' and '.join(files[:2])})" if len(files) > 1 else ""
+    return (f"{folder} holds run {twice} twice{where}: files of another dataset or a copy are mixed "
+            f"in; move them out")
+
+
 def open_dataset(path: str | Path) -> Dataset:
     """Open the dataset directory ``path``: read its runs table (sorted by ``point``,
     ``rep``), list the other tables, read ``manifest.json``/``sweep.toml`` if present.
@@ -115,13 +167,15 @@ def open_dataset(path: str | Path) -> Dataset:
     if not _parquet_files(path / "runs"):
         raise DatasetError(f"{path} is not a gammaswarm dataset: no runs/*.parquet "
                            f"(write one with `gammaswarm run --out` or `gammaswarm sweep`)")
+    _check_files(path)
     runs = load_table(path, "runs")
     if runs.empty:
         raise DatasetError(f"{path}/runs holds no runs")
-    missing = [c for c in ("run_id", "point", "rep", "end_tick", "reason", "accuracy",
-                           "algorithm", "env", "rates", "termination") if c not in runs.columns]
-    if missing:
-        raise DatasetError(f"{path}/runs is not a gammaswarm runs table (no {', '.join(missing)})")
+    missing = [c for c in _RUNS_COLUMNS if c not in runs.columns]
+    if missing or runs[["run_id", "point", "rep"]].isna().any().any():
+        raise DatasetError(_foreign_runs(path / "runs", missing))
+    if runs["run_id"].duplicated().any():
+        raise DatasetError(_repeated_runs(path / "runs", runs))
     runs = runs.sort_values(["point", "rep"], kind="stable").reset_index(drop=True)
     tables = tuple(t for t in TABLES if _parquet_files(path / t))
     manifest = spec_text = None

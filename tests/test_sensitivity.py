@@ -266,9 +266,11 @@ def test_constant_and_missing_outputs_are_skipped_with_a_note():
     runs = synthetic_runs(spec, lambda u: np.zeros(len(u)), output="accuracy")
     runs["end_tick"] = np.nan
     res = analyze_runs(spec, runs)
-    assert res.indices.empty
+    # a constant output's indices are undefined (NaN rows), a missing one is left out
+    assert list(res.indices["output"]) == ["accuracy"] * len(spec.names)
+    assert res.indices[["S1", "ST"]].isna().all().all()
     assert list(res.noise["skipped"].str.split(" ").str[0]) == ["constant", str(spec.n_points)]
-    assert len(res.notes) == 2
+    assert len(res.notes) == 2 and "undefined (NaN)" in res.notes[0]
 
 
 # ===================================================================== end to end

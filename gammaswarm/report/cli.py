@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Optional
 
@@ -42,8 +43,8 @@ def report(
 
     if dpi < 20 or dpi > 1000:
         raise ConfigError(f"--dpi must be in 20..1000, got {dpi}")
-    if inset_ticks < 0:
-        raise ConfigError(f"--inset-ticks must be >= 0, got {inset_ticks:g}")
+    if not math.isfinite(inset_ticks) or inset_ticks < 0:
+        raise ConfigError(f"--inset-ticks must be a finite number >= 0, got {inset_ticks:g}")
     rep = make_report(directory, out_path(out), algorithm=algorithm, run_id=run, resimulate=resimulate,
                       inset_ticks=inset_ticks or None, dpi=dpi)
     for note in rep.dataset.notes:  # e.g. a sweep that is not complete

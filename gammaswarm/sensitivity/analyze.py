@@ -157,18 +157,21 @@ def analyze_runs(spec: SensitivitySpec, runs: pd.DataFrame, *, outputs=None, boo
                 warnings.simplefilter("ignore", RuntimeWarning)
                 y = np.nanmean(v, axis=1)
             head = dict(setting) | {"output": o}
-            skipped = None
+            skipped = constant = None
             if not np.isfinite(y).all():
                 skipped = (f"{int((~np.isfinite(y)).sum())} of {len(y)} design points have no value "
                            f"(no run recorded {o})")
             elif np.ptp(y) == 0:
-                skipped = f"constant over the design ({y[0]:g})"
-            noise_rows.append(head | nz | {"noise_target": NOISE_TARGET, "skipped": skipped})
+                constant = f"constant over the design ({y[0]:g})"
+            noise_rows.append(head | nz | {"noise_target": NOISE_TARGET, "skipped": skipped or constant})
             if skipped:
                 notes.append(f"{label}, {o}: not analysed: {skipped}")
                 continue
             eta = nz["noise_share"] if math.isfinite(nz["noise_share"]) else 0.0
-            if spec.method == "sobol":
+            if constant:  # no variance to share out: every index is 0/0
+                notes.append(f"{label}, {o}: {constant}: its indices are undefined (NaN)")
+                table = undefined_indices(spec.method, spec.names)
+            elif spec.method == "sobol":
                 table, pairs = sobol_indices(problem, y, second_order=spec.second_order,
                                              bootstrap=bootstrap, conf_level=conf_level,
                                              seed=spec.sample_seed, eta=min(eta, 1.0))
@@ -182,11 +185,8 @@ def analyze_runs(spec: SensitivitySpec, runs: pd.DataFrame, *, outputs=None, boo
             for k in reversed(grid_keys):
                 table.insert(0, k, [setting[k]] * len(table))
             index_rows.append(table)
-            if nz["reps_for_target"] is not None and nz["noise_share"] > NOISE_TARGET:
-                notes.append(f"{label}, {o}: the noise between repetitions is "
-                             f"{100 * nz['noise_share']:.0f}% of the variance of the point means; "
-                             f"about {nz['reps_for_target']} repetitions would bring it to "
-                             f"{100 * NOISE_TARGET:.0f}%")
+            if not constant and nz["noise_share"] > NOISE_TARGET:
+                notes.append(noise_note(f"{label}, {o}", nz))
         with warnings.catch_warnings():   # points without any value stay NaN
             warnings.simplefilter("ignore", RuntimeWarning)
             means_rows.append(pd.Series(np.nanmean(values, axis=1), name=o))
@@ -201,6 +201,32 @@ def analyze_runs(spec: SensitivitySpec, runs: pd.DataFrame, *, outputs=None, boo
     point_means = pd.concat([_point_table(spec), pd.concat(means_rows, axis=1)], axis=1)
     return SensitivityResult(spec=spec, indices=indices, noise=noise_df, point_means=point_means,
                              second_order=second, notes=notes)
+
+
+#: repetitions beyond which a note says "more than" rather than a number
+MAX_REPS_NOTE = 10**6
+
+
+def noise_note(what: str, nz: dict) -> str:
+    """The note on an output whose noise share is above NOISE_TARGET."""
+    share = nz["noise_share"]
+    need = nz["reps_for_target"]
+    if need is None or share >= 1:
+        return (f"{what}: the point means vary no more than the noise between repetitions "
+                f"predicts (no signal above the noise); its indices measure noise")
+    head = f"{what}: the noise between repetitions is {100 * share:.0f}% of the variance of the point means"
+    if need > MAX_REPS_NOTE:
+        return (f"{head}; more than {MAX_REPS_NOTE:,} repetitions a point would be needed to bring it "
+                f"to {100 * NOISE_TARGET:.0f}% (almost no signal above the noise)")
+    return f"{head}; about {need} repetitions would bring it to {100 * NOISE_TARGET:.0f}%"
+
+
+def undefined_indices(method: str, names: list[str]) -> pd.DataFrame:
+    """The indices table of an output without variance: every index NaN."""
+    cols = (["S1", "S1_conf", "S1_lo", "S1_hi", "ST", "ST_conf", "ST_lo", "ST_hi", "S1_denoised",
+             "ST_denoised"] if method == "sobol" else
+            ["mu", "mu_star", "mu_star_conf", "sigma", "ee_noise_sd"])
+    return pd.DataFrame({"parameter": list(names)} | {c: np.full(len(names), np.nan) for c in cols})
 
 
 def _point_table(spec: SensitivitySpec) -> pd.DataFrame:

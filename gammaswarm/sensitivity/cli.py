@@ -4,7 +4,6 @@ and print its indices; the tables and figures go to DIR/sensitivity/."""
 from __future__ import annotations
 
 import math
-import signal
 from pathlib import Path
 from typing import Optional
 
@@ -43,7 +42,8 @@ def sensitivity(
 
     from ..params import ConfigError
     from ..sweep.cli import LogReporter, RichReporter
-    from ..sweep.dataset import plan_tasks
+    from ..clitools import exit_interrupted, interrupt_verb
+    from ..sweep.dataset import count_tasks
     from ..sweep.execute import SweepAborted
     from .run import run_sensitivity
     from .spec import load_sensitivity
@@ -54,34 +54,24 @@ def sensitivity(
         raise ConfigError(f"--block must be >= 1, got {block}")
     if dpi < 20 or dpi > 1000:
         raise ConfigError(f"--dpi must be in 20..1000, got {dpi}")
-    spec = load_sensitivity(spec_file)
+    spec = load_sensitivity(spec_file, dry_run=dry_run)
     if dry_run:
-        _print_design(spec, len(plan_tasks(spec.sweep.with_block(block))))
+        _print_design(spec, count_tasks(spec.sweep.with_block(block)))
         return
     reporter = LogReporter() if quiet else RichReporter()
-    try:
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    except ValueError:
-        previous = None
+    # SIGINT, SIGTERM and SIGHUP arrive as clitools.Interrupted (installed by the
+    # gammaswarm command, as for run and sweep): exit 130, 143 or 129 with what stopped us
     try:
         result, paths = run_sensitivity(spec, out, workers=workers, scheduler=scheduler,
                                         overwrite=overwrite, reporter=reporter, dpi=dpi, block=block)
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished tasks are saved in {out}; run the same command again "
-                   f"to complete the study", err=True)
-        raise typer.Exit(130)
+    except KeyboardInterrupt as e:
+        exit_interrupted(e, f"{interrupt_verb(e)}: finished tasks are saved in {out}; run the same "
+                            f"command again to complete the study")
     except SweepAborted as e:
         typer.echo(f"error: {e}; finished tasks are saved in {out}; run the same command again "
                    f"to complete the study", err=True)
         raise typer.Exit(1)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
     _print_result(result, out)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def _print_design(spec, n_tasks: int) -> None:
@@ -100,6 +90,11 @@ def _print_design(spec, n_tasks: int) -> None:
     for setting in spec.settings:
         typer.echo(f"  setting: {setting_label(setting)}")
     typer.echo(f"  outputs: {', '.join(spec.outputs)}")
+    if spec.sweep.validated is not None:
+        from ..sweep.spec import DRY_RUN_POINTS
+        typer.echo(f"note: only the first {spec.sweep.validated} design points were validated (the "
+                   f"design has {len(spec.sweep.points):,}, more than {DRY_RUN_POINTS:,}); the study "
+                   f"validates every point before its first task")
 
 
 def _print_result(result, out: Path) -> None:
@@ -133,8 +128,11 @@ def _print_result(result, out: Path) -> None:
             cells = []
             for o in outputs:
                 r = sel[(sel["output"] == o) & (sel["parameter"] == name)].iloc[0]
-                cells.append(f"{r['S1']:.2f} / {r['ST']:.2f}" if sobol
-                             else f"{r['mu_star']:.3g} / {r['sigma']:.3g}")
+                a, b = (r["S1"], r["ST"]) if sobol else (r["mu_star"], r["sigma"])
+                if not (math.isfinite(a) or math.isfinite(b)):
+                    cells.append("undefined")  # an output constant over the design (a note says so)
+                else:
+                    cells.append(f"{a:.2f} / {b:.2f}" if sobol else f"{a:.3g} / {b:.3g}")
             table.add_row(name, *cells)
         shares = []
         for o in outputs:

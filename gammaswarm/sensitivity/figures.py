@@ -77,8 +77,9 @@ def sobol_figure(indices: pd.DataFrame, noise: pd.DataFrame, spec: SensitivitySp
         ax.axvline(0, color="black", linewidth=0.6)
         # indices live in [0, 1]; estimates far outside (a tiny or heavy-tailed variance)
         # are clipped and written at the edge
-        left = max(XMIN, min(-0.05, float(np.nanmin(t["S1_lo"])) - 0.02))
-        right = min(XMAX, max(1.0, float(np.nanmax(t["ST_hi"])) + 0.02))
+        # (an output constant over the design has only NaN indices: the default span)
+        left = max(XMIN, min(-0.05, _finite_min(t["S1_lo"], 0.0) - 0.02))
+        right = min(XMAX, max(1.0, _finite_max(t["ST_hi"], 1.0) + 0.02))
         ax.set_xlim(left, right)
         for shift, col in ((0.18, "S1"), (-0.18, "ST")):
             for yi, v in zip(y[:d] + shift, t[col].to_numpy()):
@@ -110,7 +111,7 @@ def morris_figure(indices: pd.DataFrame, noise: pd.DataFrame, spec: SensitivityS
     for ax, output in zip(axes, outputs):
         t = indices[indices["output"] == output]
         x, s = t["mu_star"].to_numpy(), t["sigma"].to_numpy()
-        top = max(float(np.nanmax(x + t["mu_star_conf"].to_numpy())), float(np.nanmax(s)), 1e-12) * 1.15
+        top = max(_finite_max(x + t["mu_star_conf"].to_numpy(), 0.0), _finite_max(s, 0.0), 1e-12) * 1.15
         band = float(t["ee_noise_sd"].iloc[0])
         if band > 0:
             ax.axvspan(0, min(band, top), color=NOISE_COLOR, alpha=0.3, label="noise level")
@@ -131,3 +132,15 @@ def morris_figure(indices: pd.DataFrame, noise: pd.DataFrame, spec: SensitivityS
     fig.suptitle(f"Morris screening, {setting_label(setting)}: {spec.n} trajectories x "
                  f"{len(spec.names) + 1} points x {spec.reps} reps, {spec.levels} levels", fontsize=10)
     return fig
+
+
+def _finite_min(values, default: float) -> float:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.min()) if v.size else default
+
+
+def _finite_max(values, default: float) -> float:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else default

@@ -35,6 +35,8 @@ __all__ = ["sobol_indices", "morris_indices", "noise", "NOISE_TARGET"]
 #: noise share of the variance of the point means below which a study's intervals are
 #: called honest (docs/sensitivity.md, "How many repetitions")
 NOISE_TARGET = 0.05
+#: repetitions beyond which ``reps_for_target`` is empty (no signal worth the name)
+MAX_REPS = 10**12
 
 
 def _percentile(resamples: np.ndarray, conf_level: float) -> tuple[np.ndarray, np.ndarray]:
@@ -55,6 +57,7 @@ def sobol_indices(problem: dict, y: np.ndarray, *, second_order: bool = False, b
     y = np.asarray(y, dtype=np.float64)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", UserWarning)
         res = sobol.analyze(problem, y, calc_second_order=second_order, num_resamples=bootstrap,
                             conf_level=conf_level, keep_resamples=True, seed=seed + 1)
     s1_lo, s1_hi = _percentile(np.asarray(res["S1_conf_all"]), conf_level)
@@ -90,6 +93,7 @@ def morris_indices(problem: dict, x: np.ndarray, y: np.ndarray, *, levels: int =
     y = np.asarray(y, dtype=np.float64)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", UserWarning)
         res = morris.analyze(problem, np.asarray(x, dtype=np.float64), y, num_resamples=bootstrap,
                              conf_level=conf_level, num_levels=levels, seed=seed + 1)
     delta = levels / (2.0 * (levels - 1))
@@ -130,10 +134,13 @@ def noise(values: np.ndarray, target: float = NOISE_TARGET) -> dict:
     noise_var = float(np.mean(within[ok] / counts[ok]))
     var_means = out["var_means"]
     signal = var_means - noise_var
-    share = noise_var / var_means if var_means > 0 else float("nan")
+    # the sample variance of the means can fall below the noise it holds (no signal, or
+    # few points): the share of the variance that is noise is then all of it, not 188%
+    share = min(noise_var / var_means, 1.0) if var_means > 0 else float("nan")
     single = run_var / (signal + run_var) if signal + run_var > 0 else float("nan")
-    if signal > 0:
-        need = int(math.ceil(run_var * (1 - target) / (target * signal)))
+    ratio = run_var * (1 - target) / (target * signal) if signal > 0 else math.inf
+    if ratio <= MAX_REPS:
+        need = int(math.ceil(ratio))
     else:
         need = None  # no signal above the noise: no number of repetitions is enough to tell
     out.update(run_var=run_var, noise_var=noise_var, noise_share=share,

@@ -22,8 +22,8 @@ import pandas as pd
 
 from ..params import PARAMETERS, ConfigError, make_params, unknown_key_error
 from ..sweep.design import grid_points, is_power_of_two, scale_unit
-from ..sweep.spec import (DEFAULT_BLOCK, ENGINES, SweepSpec, _grid, _int, _param_table, format_value,
-                          parse_spec)
+from ..sweep.spec import (DEFAULT_BLOCK, ENGINES, MAX_POINTS, SweepSpec, _grid, _int, _param_table,
+                          format_value, parse_spec)
 
 __all__ = ["SensitivitySpec", "load_sensitivity", "parse_sensitivity", "METHODS", "DERIVED_OUTPUTS",
            "output_columns", "setting_label"]
@@ -35,6 +35,12 @@ TOP_KEYS = ("description", "method", "n", "reps", "seed", "sample_seed", "max_ti
 #: outputs computed from the runs table rather than read from one column
 DERIVED_OUTPUTS = {"timeout": "1 if the run hit max_ticks, else 0 (its mean: the share of timeouts)"}
 _ID_COLUMNS = ("run_id", "point", "rep", "seed")
+#: integer columns of the runs table that name something rather than measure it
+LABEL_COLUMNS = {"correct_area": "an area index", "correct_area_initial": "an area index",
+                 "n_areas": "the number of areas (fixed by rates)"}
+#: most design points per setting: the design is drawn and held (as unit points and
+#: parameter values) before anything runs (docs/sensitivity.md, "Validation")
+MAX_DESIGN_POINTS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,7 @@ def setting_label(setting: dict) -> str:
 
 # --- loading -------------------------------------------------------------------------
 
-def load_sensitivity(path: str | Path) -> SensitivitySpec:
+def load_sensitivity(path: str | Path, *, dry_run: bool = False) -> SensitivitySpec:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -107,22 +113,23 @@ def load_sensitivity(path: str | Path) -> SensitivitySpec:
         raise ConfigError(f"cannot read sensitivity file {path}: {e.strerror or e}") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a UTF-8 text file") from None
-    return parse_sensitivity(text, source=str(path))
+    return parse_sensitivity(text, source=str(path), dry_run=dry_run)
 
 
-def parse_sensitivity(text: str, source: str = "<sensitivity>") -> SensitivitySpec:
+def parse_sensitivity(text: str, source: str = "<sensitivity>", *, dry_run: bool = False) -> SensitivitySpec:
+    """``dry_run``: of a large design validate only what a dry run shows (sweep.spec)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{source}: invalid TOML: {e}") from None
     try:
-        return _parse(data, text, source)
+        return _parse(data, text, source, dry_run)
     except ConfigError as e:
         message = str(e)
         raise ConfigError(message if message.startswith(f"{source}:") else f"{source}: {message}") from None
 
 
-def _parse(data: dict, text: str, source: str) -> SensitivitySpec:
+def _parse(data: dict, text: str, source: str, dry_run: bool = False) -> SensitivitySpec:
     for key in data:
         if key not in TOP_KEYS:
             raise ConfigError(f"unknown key {key!r} in the sensitivity file; valid keys: "
@@ -189,7 +196,13 @@ def _parse(data: dict, text: str, source: str) -> SensitivitySpec:
         _check_ends(ranges, fixed | setting, setting)
     outputs = _outputs(data.get("outputs"), settings, fixed)
 
-    unit = _draw(method, n, len(ranges), second_order, levels, sample_seed)
+    d = len(ranges)
+    per_setting = n * (d + 1 if method == "morris" else 2 * d + 2 if second_order else d + 2)
+    if per_setting > MAX_DESIGN_POINTS or per_setting * len(settings) > MAX_POINTS:
+        raise ConfigError(f"the design has {per_setting:,} points per setting x {len(settings)} "
+                          f"settings, more than {MAX_DESIGN_POINTS:,} per setting or {MAX_POINTS:,} "
+                          f"in all (each is drawn and validated before anything runs); lower n")
+    unit = _draw(method, n, d, second_order, levels, sample_seed)
     names = list(ranges)
     values = tuple({name: scale_unit(float(row[j]), *ranges[name], integer=name in integer,
                                      log=name in log) for j, name in enumerate(names)}
@@ -201,7 +214,7 @@ def _parse(data: dict, text: str, source: str) -> SensitivitySpec:
         sweep_data["max_ticks"] = max_ticks
     if grid is not None:
         sweep_data["grid"] = grid
-    sweep = parse_spec(sweep_data, source=source)
+    sweep = parse_spec(sweep_data, source=source, dry_run=dry_run)
     return SensitivitySpec(
         source=source, text=text, description=description, method=method, n=n, reps=reps,
         seed=seed, sample_seed=sample_seed, outputs=outputs, ranges=ranges,
@@ -215,12 +228,17 @@ def _parse(data: dict, text: str, source: str) -> SensitivitySpec:
 def _draw(method: str, n: int, d: int, second_order: bool, levels: int, seed: int) -> np.ndarray:
     """SALib's design in the unit cube: Saltelli's (Sobol' sequence, scrambled) or Morris
     trajectories on ``levels`` levels."""
+    import warnings
+
     problem = {"num_vars": d, "names": [f"x{j}" for j in range(d)], "bounds": [[0.0, 1.0]] * d}
-    if method == "sobol":
-        from SALib.sample import sobol
-        return sobol.sample(problem, n, calc_second_order=second_order, scramble=True, seed=seed)
-    from SALib.sample import morris
-    return morris.sample(problem, n, num_levels=levels, seed=seed)
+    with warnings.catch_warnings():  # SALib's and scipy's advice is for other designs than ours
+        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", FutureWarning)
+        if method == "sobol":
+            from SALib.sample import sobol
+            return sobol.sample(problem, n, calc_second_order=second_order, scramble=True, seed=seed)
+        from SALib.sample import morris
+        return morris.sample(problem, n, num_levels=levels, seed=seed)
 
 
 def _ranges(table: Any, base: dict, grid: dict | None) -> tuple[dict, set]:
@@ -293,8 +311,8 @@ def output_columns(params) -> list[str]:
     runs = simulate(params.replace(max_ticks=1), reps=1, engine="reference").runs
     skip = set(_ID_COLUMNS) | set(param_columns(params))
     numeric = pd.api.types.is_numeric_dtype
-    return [c for c in runs.columns if c not in skip and numeric(runs[c].dtype)
-            and not pd.api.types.is_bool_dtype(runs[c].dtype)]
+    return [c for c in runs.columns if c not in skip and c not in LABEL_COLUMNS
+            and numeric(runs[c].dtype) and not pd.api.types.is_bool_dtype(runs[c].dtype)]
 
 
 def _outputs(outputs: Any, settings: tuple, fixed: dict) -> tuple:
@@ -314,6 +332,9 @@ def _outputs(outputs: Any, settings: tuple, fixed: dict) -> tuple:
                 valid.append(c)
     valid += list(DERIVED_OUTPUTS)
     for o in outputs:
+        if o in LABEL_COLUMNS:
+            raise ConfigError(f"outputs: {o} is {LABEL_COLUMNS[o]}, a label rather than a numeric "
+                              f"measure (its mean means nothing); use accuracy or frac_<k>")
         if o not in valid:
             raise ConfigError(f"outputs: unknown output {o!r}; valid outputs: {', '.join(valid)}")
     return tuple(outputs)

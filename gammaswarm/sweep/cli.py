@@ -12,7 +12,7 @@ import typer
 
 from ..clitools import compile_note, exit_interrupted, integer, interrupt_verb, make_console, out_path, user_errors
 
-MAX_SUMMARY_ROWS = 60
+MAX_SUMMARY_ROWS = 60  # = spec.DRY_RUN_LISTED
 SUMMARY_BYTES_PER_RUN = 200  # six columns of the runs table read back, in pandas, grouped
 
 
@@ -50,7 +50,7 @@ def sweep(
     from .spec import load_spec
 
     out_dir = out_path(out)
-    spec = load_spec(spec_file).with_block(block)
+    spec = load_spec(spec_file, dry_run=dry_run).with_block(block)
     if dry_run:
         n_tasks = count_tasks(spec)
         local = min(workers or usable_cores(), n_tasks) if scheduler in (None, "local") else None
@@ -163,6 +163,7 @@ def _print_design(spec, n_tasks: int, share: int | None, workers: int | None) ->
     from rich.table import Table
 
     from ..memory import format_bytes
+    from .spec import DRY_RUN_POINTS
 
     title = (f"{spec.source}: {len(spec.points)} design points x {spec.reps} reps "
              f"= {spec.n_runs} runs in {n_tasks} tasks of <= {spec.block} reps")
@@ -182,7 +183,18 @@ def _print_design(spec, n_tasks: int, share: int | None, workers: int | None) ->
               f"(design point {spec.rep_peak_point})")
     if share is not None:
         memory += f"; {format_bytes(share)} available to each of {workers} worker{'s' if workers > 1 else ''}"
+    if spec.validated is not None:
+        memory += " among the listed points"
     console.print(memory, markup=False)
+    if spec.validated is not None:
+        console.print(f"note: only the {spec.validated} listed points were validated (the design has "
+                      f"{len(spec.points):,}, more than {DRY_RUN_POINTS:,}); the sweep itself validates "
+                      f"every point before its first task (about {_duration(len(spec.points) * 3e-5)})",
+                      markup=False)
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
 
 
 def _print_table(make_table, title: str | None = None, caption: str | None = None):

@@ -42,6 +42,10 @@ FORMAT = "gammaswarm-sweep/1"
 # Every design point is validated (and hashed) before anything runs, about 30 us each: a
 # larger design would take minutes before the first task, and a sweep of it years.
 MAX_POINTS = 10_000_000
+#: a dry run validates every point of a design of at most this many (a few seconds);
+#: of a larger one only the points it lists, so that it costs what it prints
+DRY_RUN_POINTS = 100_000
+DRY_RUN_LISTED = 60
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,7 @@ class SweepSpec:
     rep_peak_point: int = 0  # that point
     rep_tables: int = 0      # bytes of the largest repetition's result tables
     loops: tuple = ()        # keys of the run loops the points need (engine.loop_key)
+    validated: int | None = None  # points validated, when not all (a dry run of a large design)
 
     @property
     def n_runs(self) -> int:
@@ -192,7 +197,7 @@ class SweepSpec:
 
 # --- loading ---------------------------------------------------------------------
 
-def load_spec(path: str | Path) -> SweepSpec:
+def load_spec(path: str | Path, *, dry_run: bool = False) -> SweepSpec:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is fine
@@ -204,17 +209,19 @@ def load_spec(path: str | Path) -> SweepSpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: invalid TOML: {e}") from None
-    return parse_spec(data, source=str(path))
+    return parse_spec(data, source=str(path), dry_run=dry_run)
 
 
-def parse_spec(data: dict, source: str = "<sweep>") -> SweepSpec:
+def parse_spec(data: dict, source: str = "<sweep>", *, dry_run: bool = False) -> SweepSpec:
+    """``dry_run``: validate only the points a dry run lists when the design has more
+    than DRY_RUN_POINTS (``validated`` says how many); such a spec must not be run."""
     try:
-        return _parse(data, source)
+        return _parse(data, source, dry_run)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
 
 
-def _parse(data: dict, source: str) -> SweepSpec:
+def _parse(data: dict, source: str, dry_run: bool = False) -> SweepSpec:
     _check_keys(data, TOP_KEYS, "key", "in the sweep file")
     description = data.get("description", "")
     if not isinstance(description, str):
@@ -256,10 +263,11 @@ def _parse(data: dict, source: str) -> SweepSpec:
                      engine=engine, max_ticks=max_ticks, grid=grid, points_list=points_list,
                      sample=sample, description=description, points=design,
                      design_keys=design.keys())
-    return dataclasses.replace(spec, **_validate_points(spec))
+    limit = DRY_RUN_LISTED if dry_run and len(design) > DRY_RUN_POINTS else None
+    return dataclasses.replace(spec, **_validate_points(spec, limit))
 
 
-def _validate_points(spec: SweepSpec) -> dict:
+def _validate_points(spec: SweepSpec, limit: int | None = None) -> dict:
     """One pass over every design point (none is kept): its parameters through
     ``make_params`` and the engine's limits, the spec hash, the most areas and the
     memory of the hungriest repetition."""
@@ -285,7 +293,7 @@ def _validate_points(spec: SweepSpec) -> dict:
     max_areas, peak, peak_point, tables = 0, -1, 0, 0
     seen: set = set()
     loops: set = set()
-    for index in range(len(design)):
+    for index in range(len(design) if limit is None else min(limit, len(design))):
         overrides = design.overrides(index)
         try:
             params = make_params(design.fixed | overrides)
@@ -311,8 +319,9 @@ def _validate_points(spec: SweepSpec) -> dict:
             peak, peak_point = m.peak, index
         tables = max(tables, m.tables)
     digest.update(("]," + tail[1:]).encode())
-    return {"hash": digest.hexdigest(), "max_areas": max_areas, "rep_peak": peak,
-            "rep_peak_point": peak_point, "rep_tables": tables, "loops": tuple(sorted(loops))}
+    return {"hash": digest.hexdigest() if limit is None else "", "max_areas": max_areas,
+            "rep_peak": peak, "rep_peak_point": peak_point, "rep_tables": tables,
+            "loops": tuple(sorted(loops)), "validated": None if limit is None else index + 1}
 
 
 # --- parts -------------------------------------------------------------------------
@@ -416,6 +425,8 @@ def _sample(sample: Any) -> SampleDesign:
             lo, hi = float(lo), float(hi)
         if not lo < hi:
             raise ConfigError(f"sample.ranges.{key}: lo must be < hi, got {rng!r}")
+        _check_end(key, "lo", lo)
+        _check_end(key, "hi", hi)
         ranges[key] = (lo, hi)
     log = sample.get("log", [])
     if not isinstance(log, list) or not all(isinstance(k, str) for k in log):
@@ -427,6 +438,17 @@ def _sample(sample: Any) -> SampleDesign:
             raise ConfigError(f"sample.log: {key} needs lo > 0 for a log scale, got {ranges[key][0]}")
     return SampleDesign(method=method, n=n, seed=seed, ranges=ranges, integer=frozenset(integer),
                         log=frozenset(log))
+
+
+def _check_end(key: str, end: str, value: Any) -> None:
+    """A range end must be a valid value of its parameter: the sampler takes values up to
+    it (random and Sobol' points never quite reach hi, so it would otherwise go unseen)."""
+    from ..params import coerce_value
+
+    try:
+        coerce_value(key, value)
+    except ConfigError as e:
+        raise ConfigError(f"sample.ranges.{key}: {end} = {value} is not a valid value: {e}") from None
 
 
 def _record(record: Any) -> tuple:
