@@ -169,7 +169,7 @@ BAD = {
     "fractional int range": ("[sample]\nmethod = 'lhs'\nn = 2\n[sample.ranges]\nn_robots = [1.5, 4]\n", "must be integers"),
     "log of non-positive": ("[sample]\nmethod = 'lhs'\nn = 2\nlog = ['warmup_samples']\n[sample.ranges]\nwarmup_samples = [0, 4]\n", "lo > 0"),
     "log without range": ("[sample]\nmethod = 'lhs'\nn = 2\nlog = ['c_diss']\n[sample.ranges]\nprior_b = [1.0, 2.0]\n", "has no range"),
-    "sampled value out of range": ("[sample]\nmethod = 'lhs'\nn = 4\n[sample.ranges]\nn_robots = [0, 3]\n", "design point .*n_robots must be >= 1"),
+    "sampled value out of range": ("[sample]\nmethod = 'lhs'\nn = 4\n[sample.ranges]\nn_robots = [0, 3]\n", "sample.ranges.n_robots: lo = 0 is not a valid value: n_robots must be >= 1"),
     "parameter varied twice": ("[grid]\nprior_b = [1.0, 2.0]\n[[points]]\nprior_b = 3.0\n", "prior_b is varied by both grid and points"),
 }
 
