@@ -240,9 +240,12 @@ def test_far_events_never_happen_and_do_not_hang():
     (dict(false_alarm_rate=-0.1), "false_alarm_rate"),
     (dict(forget=1.0), "forget"),
     (dict(forget=-0.1), "forget"),
-    (dict(rates=[1e300, 0.01]), "events per area"),
-    (dict(rate_changes=[[10, 5.0, 5.0]], max_ticks=10**9), "events per area"),
-    (dict(false_alarm_rate=10.0, max_ticks=10**8), "false alarms"),
+    # beyond the work budget (docs/model.md, "Work budget")
+    (dict(rates=[1e300, 0.01]), "more than the work limit"),
+    (dict(rate_changes=[[10, 5.0, 5.0]], max_ticks=10**9), "more than the work limit"),
+    (dict(false_alarm_rate=10.0, max_ticks=10**8), "more than the work limit"),
+    (dict(hazard="weibull", weibull_shape=0.05), "weibull_shape must be >= 0.1"),
+    (dict(rate_changes=[[2**63 - 1, 1e-4, 2e-4]]), "<= 1099511627776"),
 ])
 def test_bad_world_values_are_refused(bad, words):
     with pytest.raises(ConfigError, match=words):
