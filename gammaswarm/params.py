@@ -148,8 +148,8 @@ class Params:
     # --- belief ------------------------------------------------------------------
     prior_a: float = _p(2.0, "prior shape a of InvGamma(a, b) on the mean interarrival time; "
                         "below 1 it must keep the prior's interval within double precision "
-                        "(>= 0.0054 at ci_level 0.95, docs/model.md); at most 1e6 (the quantiles' "
-                        "accuracy)", lo=0, lo_open=True, hi=1e6)
+                        "(>= 0.0054 at ci_level 0.95), above 1e6 the quantiles lose accuracy "
+                        "(docs/model.md)", lo=0, lo_open=True, hi=1e6)
     prior_b: float = _p(4000.0, "prior scale b (ticks)", lo=0, lo_open=True)
     estimator: str = _p("interarrival", "belief update: interarrival (paper) or exposure (a+=n, b+=t_obs)",
                         codes=codes.ESTIMATORS, loop="extensions", off="interarrival")
@@ -554,5 +554,23 @@ def parameter_help() -> list[tuple[str, str, str, str]]:
             default = str(default).lower()
         if f.metadata.get("follows"):
             default = f"= {f.metadata['follows']}"
-        rows.append((name, _type_name(f), str(default), f.metadata["help"]))
+        meaning = f.metadata["help"]
+        if (bounds := _range_text(f.metadata)):
+            meaning += f"; {bounds}"
+        rows.append((name, _type_name(f), str(default), meaning))
     return rows
+
+
+def _range_text(meta: Mapping) -> str:
+    """The bounds a parameter's metadata sets, for --help: '> 0', 'in [0.1, 1000]'."""
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is None and hi is None:
+        return ""
+    def num(x):
+        return str(x) if isinstance(x, int) else f"{x:g}"
+
+    if hi is None:
+        return f"{'>' if meta['lo_open'] else '>='} {num(lo)}"
+    if lo is None:
+        return f"{'<' if meta['hi_open'] else '<='} {num(hi)}"
+    return f"in {'(' if meta['lo_open'] else '['}{num(lo)}, {num(hi)}{')' if meta['hi_open'] else ']'}"

@@ -741,3 +741,16 @@ def test_sensitivity_stops_on_sigterm_and_sighup_like_run_and_sweep(tmp_path, si
     lines = [x for x in err.splitlines() if x.strip() and not x.startswith("[")]
     assert lines and lines[-1].startswith(line), err
     assert "Traceback" not in err
+
+
+def test_help_states_the_bounds():
+    """--help is driven by the parameters' metadata: every bound is in it."""
+    from gammaswarm.params import parameter_help
+
+    meaning = {name: text for name, _, _, text in parameter_help()}
+    assert meaning["weibull_shape"].endswith("in [0.1, 1000]")
+    assert "0.0054 at ci_level 0.95" in meaning["prior_a"] and meaning["prior_a"].endswith("in (0, 1e+06]")
+    assert "<= 2^40" in meaning["rate_changes"]
+    assert meaning["max_ticks"].endswith("in [1, 1099511627776]")
+    result = invoke("run", "--help")
+    assert result.exit_code == 0 and "in [0.1, 1000]" in result.stdout.replace("\n", " ")
