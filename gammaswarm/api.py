@@ -64,11 +64,13 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
                      samples=samples, robots=robots, events=events, trace=trace, engine=engine)
             for i in range(0, reps, chunk)])
     t0 = time.perf_counter()
+    extra = {"trace": True} if trace else {}
     if engine == "fast":
         from .engine import run_batch
+        from .memory import check_rerun
+        extra["check_rerun"] = check_rerun  # a rerun with more room is checked first
     else:
         from .reference import run_batch
-    extra = {"trace": True} if trace else {}
     recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
                      samples=samples, robots=robots, events=events, **extra)
     meta = {"engine": engine, "wall_s": time.perf_counter() - t0}

@@ -29,6 +29,8 @@ import functools
 import math
 import os
 
+from .errors import ConfigError  # not from params, which calls check_work
+
 __all__ = ["WORK_LIMIT", "ENV_WORK_LIMIT", "work_steps", "work_limit", "check_work"]
 
 #: steps (hazard events, false alarms, samples and state changes) one repetition may be
@@ -72,7 +74,6 @@ def work_limit() -> float:
     except ValueError:
         value = math.nan
     if not value > 0:  # NaN too; inf means no limit
-        from .params import ConfigError
         raise ConfigError(f"{ENV_WORK_LIMIT} must be a positive number of steps such as 1e10, got {env!r}")
     return value
 
@@ -88,8 +89,6 @@ def check_work(p) -> None:
     limit = work_limit()
     if total <= limit:
         return
-    from .params import ConfigError
-
     kind = max(steps, key=steps.get)
     why = f"{kind} ~{steps[kind]:.2g}"
     if kind == "hazard events" and p.hazard == "weibull" and renewal_excess(p.weibull_shape) * p.n_areas > steps[kind] / 2:

@@ -391,7 +391,7 @@ def test_every_shipped_study_is_far_inside_the_work_budget():
     root = Path(__file__).resolve().parents[1] / "sweeps"
     worst = {}
     for f in sorted(root.glob("*.toml")):
-        if f.name.startswith("sensitivity"):
+        if f.name.startswith(("sensitivity", "calibrate")):  # not sweep files
             continue
         spec = load_spec(f)
         worst[f.name] = max(sum(work_steps(spec.points[i].params).values()) for i in range(len(spec.points)))

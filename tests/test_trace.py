@@ -153,7 +153,7 @@ def test_bound_holds_and_is_refused_past_the_limit(monkeypatch):
     per_run = res.trace.groupby("run_id").size()
     assert (per_run <= trace_rows_bound(p)).all()
     assert int((res.trace.robot >= 0).sum()) <= 2 * trace_changes_bound(p)
-    big = p.replace(n_robots=1000, max_ticks=100_000_000)
+    big = p.replace(n_robots=1000, max_ticks=2_000_000)  # inside the work budget (budget.py)
     with pytest.raises(ConfigError, match="more than the trace limit of 10,000,000 rows"):
         gs.simulate(big, trace=True)
     monkeypatch.setenv("GAMMASWARM_TRACE_LIMIT", "100")

@@ -224,7 +224,10 @@ _scalar = {"int64": int, "float64": float}   # a RunOutput's number as the recor
 
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
               samples: bool = False, robots: bool = False, events: bool = False,
-              trace: bool = False) -> list[RepRecord]:
+              trace: bool = False, check_rerun=None) -> list[RepRecord]:
+    """``check_rerun``: memory.check_rerun, or what stands in for it, called before a
+    repetition whose records overflowed their room is rerun with more (api.simulate
+    passes it; the engine does not import the memory module, which imports it)."""
     kp = kernel_params(p, rec_samples=samples, rec_events=events, rec_trace=trace)
     # the sensing stream is drawn from only by noisy sensing (sensing.py): seeded only then
     noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0
@@ -243,15 +246,14 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     over = np.flatnonzero((out.s_len > capacity) | (out.e_len > e_capacity) | (out.tr_len > t_capacity))
     extra = {}
     if over.size:
-        from ..memory import check_rerun
-
         s_room = max(capacity, int(out.s_len[over].max()))
         e_room = max(e_capacity, int(out.e_len[over].max()))
         t_room = max(t_capacity, int(out.tr_len[over].max()))
         # the room a rerun needs is known only now: checked before it is allocated
-        check_rerun(p, reps, int(over.size), s_room if samples else 0, e_room if kp.rec_events else 0,
-                    held=sum(int(getattr(a, "nbytes", 0)) for part in (st, out, rk) for a in part),
-                    trace_rows=t_room if trace else 0)
+        if check_rerun is not None:
+            check_rerun(p, reps, int(over.size), s_room if samples else 0, e_room if kp.rec_events else 0,
+                        held=sum(int(getattr(a, "nbytes", 0)) for part in (st, out, rk) for a in part),
+                        trace_rows=t_room if trace else 0)
         _, out2, _ = _run(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
                           s_room, e_room, t_room)
         extra = {j: (out2, m) for m, j in enumerate(over)}
