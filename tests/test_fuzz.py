@@ -437,7 +437,7 @@ ACCEPTED = [
     ("a change late in an int64 tick range", ["--set", "rate_changes=[[1099511627776,0.01,0.02]]"]),
     ("a busy world inside the budget", ["--set", "rates=[3,5]", "--max-ticks", "3e5", "--set", "n_robots=3"]),
 ]
-ACCEPT_S = 60.0  # a fresh Numba cache compiles each algorithm's loop once (5-20 s)
+ACCEPT_S = 120.0  # a fresh Numba cache compiles each algorithm's loop once (5-20 s idle, more when shared)
 
 
 @pytest.mark.parametrize("args", [c[1] for c in ACCEPTED], ids=[c[0] for c in ACCEPTED])
