@@ -49,6 +49,10 @@ EXTENSION_CASES = [
                                     "rate_changes": [[2_000_000, 1e-4, 5e-5], [6_000_000, 5e-5, 1e-4]]}),
     ("dmmd noisy sensing", _PAPER | {"algorithm": "dmmd", "detect_prob": 0.8, "false_alarm_rate": 1e-5}),
     ("dmmd forget", _PAPER | {"algorithm": "dmmd", "forget": 0.01}),
+    # exploration and feedback (issue 22: at most 1.5x dmmd each)
+    ("dmmd explore 2", _PAPER | {"algorithm": "dmmd", "explore_visits": 2}),
+    ("dmmd feedback_prob 0.5", _PAPER | {"algorithm": "dmmd", "feedback_prob": 0.5}),
+    ("dmmd feedback_delay 1e5", _PAPER | {"algorithm": "dmmd", "feedback_delay": 100_000}),
 ]
 
 _SCRIPT = textwrap.dedent("""

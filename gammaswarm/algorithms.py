@@ -34,6 +34,10 @@ ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
               description="dmmd; undecided or tied robots visit the most informative area"),
     Algorithm("dmmd_skip", "dmmd", defaults={"skip_margin": 0.25},
               description="dmmd; confidently decided robots skip visits"),
+    # the paper's conclusion: an exploration phase (docs/extensions.md, "Exploration and
+    # feedback", chose the number of rounds)
+    Algorithm("dmmd_explore", "dmmd", defaults={"explore_visits": 2},
+              description="dmmd after an exploration phase of round-robin visits"),
 )}
 
 

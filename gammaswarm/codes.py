@@ -104,6 +104,8 @@ NO_AREA = -1
 NO_ROBOT = -1
 #: a tick not reached yet or never (``Output.all_decided_tick``, ``Risk.lost_tick``, ..)
 NO_TICK = -1
+#: no pending measurement due (engine/feedback.py ``next_due``)
+NO_SLOT = -1
 
 #: columns of ``Risk.n`` (engine/layout.py): robots alive, breakdowns before max_ticks,
 #: index of the next one

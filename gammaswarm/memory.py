@@ -44,7 +44,7 @@ TRACE_LIMIT = 10_000_000  # rows one run's trace may hold at most (check_trace)
 TABLE_COPIES = 3          # records copied out of the buffers, the DataFrames, Arrow/Parquet
 RUNS_ROW_BYTES = 4096     # one runs row: ~60 columns, strings as Python objects
 INT = 8                   # bytes of an int64/float64 column value or an object pointer
-SIZE_PARAMETERS = ("n_robots", "ci_window", "base_window", "record_every", "max_ticks")
+SIZE_PARAMETERS = ("n_robots", "ci_window", "base_window", "record_every", "max_ticks", "feedback_delay")
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,10 @@ TRACE_ROW_BYTES = 8 * INT        # run_id point rep tick robot phase area opinio
 MAX_TABLE_ROWS = 2**31 - 1
 
 
-def _engine_bytes(p: Params, samples: bool, events: bool, trace: bool = False) -> int:
+def _engine_bytes(p: Params, samples: bool, events: bool, trace: bool = False,
+                  room: tuple | None = None) -> int:
+    """The engine's buffers for one repetition; ``room``: the pending-feedback rings'
+    sizes (default: the first ones, layout.feedback_room)."""
     from .engine.layout import allocate_output, allocate_state
 
     s, e, t = record_rows(p, samples, events, trace)
@@ -111,7 +114,7 @@ def _engine_bytes(p: Params, samples: bool, events: bool, trace: bool = False) -
     u64 = np.uint64
     try:
         st = allocate_state(p, 0, np.zeros((0, 4), u64), np.zeros((0, p.n_areas, 4), u64),
-                            np.zeros((0, 4), u64))
+                            np.zeros((0, 4), u64), room=room)
         out = allocate_output(p, 0, s, e, t)
     except (ValueError, OverflowError, MemoryError):  # a dimension beyond what numpy can index
         return 2**63
@@ -277,6 +280,23 @@ def _too_big(what: str, need: int, limit: int, source: str, culprit: str) -> Con
                        f"{format_bytes(limit)} available ({source})")
 
 
+def _check_pending(p: Params, samples: bool, events: bool, trace: bool, m: RepMemory, lim: int,
+                   source: str) -> None:
+    """feedback_delay: the pending measurements' ring starts small and grows when a run
+    needs more (engine.run_batch), never past ``feedback.slots_bound``; a repetition with
+    the ring at that bound must fit."""
+    from .engine.feedback import slots_bound
+    from .engine.layout import feedback_room
+
+    slots = slots_bound(p)
+    worst = _engine_bytes(p, samples, events, trace, room=(slots, feedback_room(p)[1]))
+    need = worst + TABLE_COPIES * m.tables
+    if need > lim:
+        raise ConfigError(f"feedback_delay={p.feedback_delay} can keep up to {slots} measurements "
+                          f"pending per robot: one repetition needs about {format_bytes(need)} of "
+                          f"memory, more than the {format_bytes(lim)} available ({source})")
+
+
 def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = False,
                events: bool = False, trace: bool = False, limit: tuple[int, str] | None = None,
                what: str = "one repetition") -> int:
@@ -289,6 +309,8 @@ def batch_reps(p: Params, reps: int, *, samples: bool = False, robots: bool = Fa
     m = rep_memory(p, samples=samples, robots=robots, events=events, trace=trace)
     if m.peak > lim:
         raise _too_big(what, m.peak, lim, source, _culprit(p, samples, robots, events, trace))
+    if p.feedback_delay > 0:
+        _check_pending(p, samples, events, trace, m, lim, source)
     if reps * m.peak <= lim:
         return reps
     kept = 2 * reps * m.tables  # the blocks' tables and their concatenation

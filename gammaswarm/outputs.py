@@ -83,6 +83,9 @@ RUN_COLUMNS = (
     RunColumn("robots_lost", "int64", "robots destroyed by the end", source="n_lost"),
     RunColumn("first_loss_tick", "Int64", "tick of the first loss (null: none)", source="first_loss_tick"),
     RunColumn("visits_skipped", "int64", "visits skipped (skip_margin)", source="skipped_visits"),
+    RunColumn("feedback_lost", "int64", "measurements lost (feedback_prob)", source="feedback_lost"),
+    RunColumn("feedback_pending", "int64", "measurements still pending at the end, never applied "
+              "(feedback_delay)", source="feedback_pending"),
 )
 
 

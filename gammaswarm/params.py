@@ -73,6 +73,7 @@ LOOPS = {
     "controller": "the algorithm's controller: always folded",
     "rules": "the proposed decision rules on top of DMMD: large code, often all off",
     "extensions": "the hazard-world and robots-at-risk extensions: likewise",
+    "exploration": "the exploration phase and imperfect feedback (issue 22): likewise",
 }
 
 #: parameters that only select layers of other parameters' values (make_params): no
@@ -189,6 +190,16 @@ class Params:
                           codes=codes.TARGET_RULES, loop="rules", off="vote")
     skip_margin: float = _p(0.0, "skip the visit when the intervals are separated by more than this "
                             "fraction of the wider one (0: never)", lo=0, loop="rules", off=0.0)
+    # --- exploration and feedback (docs/model.md, "Exploration and feedback") -------
+    explore_visits: int = _p(0, "DMMD: each robot's first explore_visits x K visits go round-robin "
+                             "over the areas, without votes (0: no exploration phase)", lo=0,
+                             hi=10**6, loop="exploration", off=0)
+    feedback_prob: float = _p(1.0, "probability that a visit's measurement reaches its robot (a lost "
+                              "one changes nothing)", lo=0, lo_open=True, hi=1,
+                              loop="exploration", off=1.0)
+    feedback_delay: int = _p(0, "ticks from a visit's end until its measurement is applied, at the "
+                             "robot's next state change", lo=0, hi=2**40,
+                             loop="exploration", off=0)
     # --- baseline ----------------------------------------------------------------
     base_t_obs: float = _p(1000.0, "baseline: initial observation timer", lo=1)
     base_timer: str = _p("shared", "baseline: one observation timer for all areas, or one per area",
@@ -519,6 +530,9 @@ def _check_rules(p: Params) -> None:
                               f"has no belief to measure information by")
         if p.skip_margin > 0:
             raise ConfigError("skip_margin needs a DMMD algorithm; baseline has no credible intervals")
+        if p.explore_visits > 0:
+            raise ConfigError("explore_visits needs a DMMD algorithm; baseline has no vote to hold "
+                              "back")
 
 
 def parse_value(text: str) -> Any:

@@ -42,7 +42,8 @@ from scipy.special import gammaincinv
 from .algorithms import get_algorithm
 from .params import Params
 from .result import REASON_CODE, RepRecord
-from .seeding import BREAKDOWNS, DAMAGE, rep_generator, risk_generator, sense_generator, world_generators
+from .seeding import (BREAKDOWNS, DAMAGE, feedback_generator, rep_generator, risk_generator,
+                      sense_generator, world_generators)
 
 __all__ = ["run_batch", "run_rep", "RefState", "credible_interval", "opinion_from_belief",
            "opinion_after_belief_change", "majority_vote", "visit_samples", "AreaBelief",
@@ -62,6 +63,7 @@ IMPLEMENTS = frozenset({
     "share_weight", "damage_prob", "failure_rate", "share_rule", "target_rule", "skip_margin",
     "base_t_obs", "base_timer", "base_balance", "base_min_visits", "base_window", "base_events_lo",
     "base_events_hi", "base_rule", "termination", "max_ticks", "record_every",
+    "explore_visits", "feedback_prob", "feedback_delay",
 })
 REFUSES: frozenset = frozenset()
 NESTING, LEAVING, MEASURING, RETURNING, LOST = 0, 1, 2, 3, 4
@@ -385,7 +387,7 @@ class Senses:
 class Robot:
     __slots__ = ("idx", "state", "start", "end", "target", "t_obs", "opinion", "bcast", "heard",
                  "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits",
-                 "from_vote", "lost")
+                 "from_vote", "lost", "explore_start", "known", "fb_lost", "pending")
 
     def __init__(self, idx: int, K: int, p: Params, first_stay: int, baseline: bool):
         self.idx = idx
@@ -402,6 +404,10 @@ class Robot:
         self.visits = [0] * K           # own completed visits per area
         self.visit_events = []          # (tick, count) seen during the current visit
         self.lost = -1                  # tick it was destroyed, -1 while it lives
+        self.explore_start = None       # s_i of explore_visits, drawn at its first departure
+        self.known = [0] * K            # samples of the measurements applied (warm-up, skip)
+        self.fb_lost = False            # feedback_prob: this visit's measurement is lost
+        self.pending = deque()          # feedback_delay: (due, area, xs, n, t_obs) per visit
         if baseline:
             self.belief = None
             # observation timer: one for all areas (base_timer shared), or one per area
@@ -436,6 +442,7 @@ class RefState:
     senses: Senses
     bots: list
     damage_rng: np.random.Generator | None
+    fb_rng: np.random.Generator | None = None       # feedback_prob's draws
     samples: bool = False
     events: bool = False
     visit_log: list | None = None
@@ -454,6 +461,7 @@ class RefState:
     n_lost: int = 0
     first_loss: int = -1
     skipped: int = 0
+    fb_lost: int = 0          # measurements lost (feedback_prob)
     end_tick: int = 0
     reason: int = 0
     s_robot: list = field(default_factory=list)   # the samples table
@@ -479,7 +487,8 @@ class RefState:
 
 
 def new_state(p: Params, rng: np.random.Generator, world: World | None, senses: Senses | None,
-              risk: tuple | None, **records) -> RefState:
+              risk: tuple | None, feedback: np.random.Generator | None = None,
+              **records) -> RefState:
     """Tick 0: every robot nests, undecided, for a uniform first stay; breakdown ticks
     drawn from the risk stream."""
     alg = get_algorithm(p.algorithm)
@@ -497,6 +506,7 @@ def new_state(p: Params, rng: np.random.Generator, world: World | None, senses: 
         raise ValueError("failure_rate and damage_prob need the risk stream (risk=...)")
     s = RefState(p=p, baseline=baseline, sharing=alg.sharing, rnd=rnd, world=world,
                  senses=senses, bots=bots, damage_rng=risk[1] if p.damage_prob > 0 else None,
+                 fb_rng=feedback if feedback is not None else rng,
                  end_tick=p.max_ticks, reason=REASON_CODE["timeout"], **records)
     for i, tb in enumerate(breakdown_ticks(risk[0], N, p.failure_rate) if p.failure_rate > 0 else []):
         if tb < p.max_ticks:
@@ -579,7 +589,8 @@ def dissemination_time(s: RefState, r: Robot) -> int:
 
 def leave_nest(s: RefState, r: Robot, t: int) -> None:
     p = s.p
-    if not s.baseline and p.skip_margin > 0 and min(r.events) >= p.warmup_samples:
+    explore = exploring(s, r)
+    if not explore and not s.baseline and p.skip_margin > 0 and min(r.known) >= p.warmup_samples:
         los, his = intervals(s, r)
         if skips_visit(r.opinion, los, his, p.skip_margin):
             # the same stay goes on (heard, start and broadcast kept)
@@ -590,9 +601,26 @@ def leave_nest(s: RefState, r: Robot, t: int) -> None:
     s.nesting.discard(r.idx)
     if s.nest_log is not None and not s.baseline:
         s.nest_log["votes"].append((r.idx, r.start, t, dict(r.heard)))
-    r.target = baseline_target(s, r) if s.baseline else dmmd_target(s, r)
+    if explore:
+        r.target = explore_target(s, r)
+    else:
+        r.target = baseline_target(s, r) if s.baseline else dmmd_target(s, r)
     r.heard = {}
     put(s, r, LEAVING, t, p.travel_ticks)
+
+
+def exploring(s: RefState, r: Robot) -> bool:
+    """explore_visits: a DMMD robot explores until it has completed explore_visits x K
+    visits; meanwhile it takes no vote (no ballot, adoption, skip or target_rule)."""
+    return not s.baseline and sum(r.visits) < s.p.explore_visits * s.K
+
+
+def explore_target(s: RefState, r: Robot) -> int:
+    """The visit after j completed visits goes to (s_i + j) mod K; s_i is uniform, drawn
+    when the robot first leaves the nest."""
+    if r.explore_start is None:
+        r.explore_start = s.rnd.index(s.K)
+    return (r.explore_start + sum(r.visits)) % s.K
 
 
 def baseline_target(s: RefState, r: Robot) -> int:
@@ -609,9 +637,9 @@ def dmmd_target(s: RefState, r: Robot) -> int:
     """Warm-up (the least-sampled areas), else the vote over the heard ballots (with
     message_loss, vote_adopt and target_rule)."""
     p, K, rnd = s.p, s.K, s.rnd
-    fewest = min(r.events)
+    fewest = min(r.known)
     if fewest < p.warmup_samples:
-        return rnd.choice([k for k in range(K) if r.events[k] == fewest])
+        return rnd.choice([k for k in range(K) if r.known[k] == fewest])
     ballots = [r.heard[j] for j in sorted(r.heard) if r.heard[j] >= 0]
     if p.message_loss > 0.0:
         ballots = [o for o in ballots if rnd.uniform() >= p.message_loss]
@@ -630,20 +658,43 @@ def dmmd_target(s: RefState, r: Robot) -> int:
 # --- step 2: Measuring ends -> Returning (belief update, opinion) ---------------------
 
 def end_visit(s: RefState, r: Robot, t: int) -> None:
+    """The visit counts; its measurement is lost (feedback_prob), queued until
+    t + feedback_delay, or (delay 0) applied now."""
     k = r.target
     smp = visit_samples(r.start, r.visit_events)
     r.visits[k] += 1
     if s.visit_log is not None:
         s.visit_log.append((r.idx, k, r.start, r.t_obs, len(smp)))
-    if s.baseline:
-        baseline_update(s, r, k, len(smp))
+    xs = [float(x) for x, _, _ in smp]
+    if r.fb_lost:
+        s.fb_lost += 1
+    elif s.p.feedback_delay > 0:
+        r.pending.append((t + s.p.feedback_delay, k, xs, len(smp), r.t_obs))
     else:
-        dmmd_update(s, r, k, smp)
+        apply_measurement(s, r, k, xs, len(smp), r.t_obs)
     r.visit_events = []
     put(s, r, RETURNING, t, s.p.travel_ticks)
 
 
-def baseline_update(s: RefState, r: Robot, k: int, n: int) -> None:
+def apply_measurement(s: RefState, r: Robot, k: int, xs: list, n: int, t_obs: int) -> None:
+    """A visit's measurement reaches the robot: n samples of area k (interarrival
+    samples xs) in t_obs ticks."""
+    r.known[k] += n
+    if s.baseline:
+        baseline_update(s, r, k, n, t_obs)
+    else:
+        dmmd_update(s, r, k, xs, t_obs)
+
+
+def deliver_due(s: RefState, r: Robot, t: int) -> None:
+    """feedback_delay: at a state transition at tick t, before its own logic, the
+    measurements due by t, in the order of their visits, each a belief change."""
+    while r.pending and r.pending[0][0] <= t:
+        _, k, xs, n, t_obs = r.pending.popleft()
+        apply_measurement(s, r, k, xs, n, t_obs)
+
+
+def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int) -> None:
     """The baseline's timer adapts to the visit's n events; with enough visits and the
     last visits' events within lo..hi, the opinion is the area of the lowest rate."""
     p, K = s.p, s.K
@@ -655,7 +706,7 @@ def baseline_update(s: RefState, r: Robot, k: int, n: int) -> None:
     else:
         r.T[j] = 1.05 * r.T[j]
     r.last_visits.append(n)
-    r.area_visits[k].append((n, r.t_obs))
+    r.area_visits[k].append((n, t_obs))
     if p.base_rule == "per_area":   # each area's own last visits hold lo..hi events
         in_range = all(p.base_events_lo <= sum(v[0] for v in r.area_visits[jj])
                        <= p.base_events_hi for jj in range(K))
@@ -672,17 +723,17 @@ def baseline_update(s: RefState, r: Robot, k: int, n: int) -> None:
         set_opinion(s, r, best)
 
 
-def dmmd_update(s: RefState, r: Robot, k: int, smp: list) -> None:
+def dmmd_update(s: RefState, r: Robot, k: int, xs: list, t_obs: int) -> None:
     """The visit's samples enter area k's belief (interarrival: one per event, no change
     without events; exposure: (n, t_obs)); then the opinion is recomputed."""
     bl = r.belief[k]
     if s.p.estimator == "interarrival":
-        for x, _, _ in smp:
-            bl.add_interarrival(float(x))
-        if smp:
+        for x in xs:
+            bl.add_interarrival(x)
+        if xs:
             recompute_opinion(s, r)
     else:
-        bl.add_exposure(len(smp), r.t_obs)
+        bl.add_exposure(len(xs), t_obs)
         recompute_opinion(s, r)
 
 
@@ -698,6 +749,8 @@ def enter_area(s: RefState, r: Robot, t: int) -> None:
         t_obs = max(1, math.ceil(p.obs_factor * hi))
     r.t_obs = t_obs
     r.visit_events = []
+    # feedback_prob: whether this visit's measurement will reach the robot
+    r.fb_lost = p.feedback_prob < 1.0 and s.fb_rng.random() >= p.feedback_prob
     s.sum_t_obs += t_obs
     s.n_t_obs += 1
     put(s, r, MEASURING, t, t_obs)
@@ -818,6 +871,7 @@ def transitions(s: RefState, t: int) -> None:
                             (LEAVING, enter_area), (RETURNING, enter_nest)):
             for r in due:                                 # 1.-4., each over the due robots
                 if r.state == state and r.end == t:
+                    deliver_due(s, r, t)
                     step(s, r, t)
     if not s.baseline and len(s.nesting) > 1:
         for i in s.nesting:
@@ -858,17 +912,19 @@ def record_row(s: RefState, t: int) -> None:
 def run_rep(p: Params, rng: np.random.Generator, *, world: World | None = None,
             senses: Senses | None = None, samples: bool = False, robots: bool = False,
             events: bool = False, visit_log: list | None = None,
-            nest_log: dict | None = None, risk: tuple | None = None) -> RepRecord:
+            nest_log: dict | None = None, risk: tuple | None = None,
+            feedback: np.random.Generator | None = None) -> RepRecord:
     """Simulate one repetition tick by tick. ``rng`` drives the robots' decisions;
     ``world`` and ``senses`` default to ones drawn from ``rng`` (:func:`run_batch` gives
     each its own stream, as the engine does). ``risk``: the Generators (breakdowns, damage)
-    of the repetition's risk stream, needed when failure_rate or damage_prob is > 0.
+    of the repetition's risk stream, needed when failure_rate or damage_prob is > 0;
+    ``feedback``: the Generator of feedback_prob's draws (default ``rng``).
 
     Testing aids: ``visit_log``, when given, receives ``(robot, area, start, t_obs,
     n_events)`` for every completed visit; ``nest_log`` (a dict) gets lists ``"stays"``
     of ``(robot, start, end, broadcast opinion)`` for every nest stay begun (DMMD family)
     and ``"votes"`` of ``(robot, start, end, {robot: opinion heard})`` at every stay's end."""
-    s = new_state(p, rng, world, senses, risk, samples=samples, events=events,
+    s = new_state(p, rng, world, senses, risk, feedback, samples=samples, events=events,
                   visit_log=visit_log, nest_log=nest_log)
     for t in range(p.max_ticks):
         if t % p.record_every == 0:
@@ -910,6 +966,7 @@ def record(s: RefState, robots: bool) -> RepRecord:
         ts_events=np.asarray(s.ts_events, dtype=np.int64),
         n_lost=int(s.n_lost), first_loss_tick=int(s.first_loss), skipped_visits=int(s.skipped),
         ts_lost=np.asarray(s.ts_lost, dtype=np.int64),
+        feedback_lost=int(s.fb_lost), feedback_pending=sum(len(r.pending) for r in bots),
     )
     if s.samples:
         rec.samples = {
@@ -947,10 +1004,12 @@ def run_batch(params: Params, *, reps: int, seed: int, point: int, first_rep: in
     ``seeding.rep_generator(seed, point, r)``, its world from
     ``seeding.world_generators(seed, r, K)`` (one per area, independent of the design
     point), its senses from ``seeding.sense_generator(seed, point, r)``, and breakdowns
-    and damage from its risk stream ``seeding.risk_generator(seed, r, ...)``."""
+    and damage from its risk stream ``seeding.risk_generator(seed, r, ...)``, feedback_prob's
+    draws from ``seeding.feedback_generator(seed, r)``."""
     return [run_rep(params, rep_generator(seed, point, r),
                     world=World(params, world_generators(seed, r, params.n_areas)),
                     senses=Senses(params, sense_generator(seed, point, r)),
                     samples=samples, robots=robots, events=events,
-                    risk=(risk_generator(seed, r, BREAKDOWNS), risk_generator(seed, r, DAMAGE)))
+                    risk=(risk_generator(seed, r, BREAKDOWNS), risk_generator(seed, r, DAMAGE)),
+                    feedback=feedback_generator(seed, r))
             for r in range(first_rep, first_rep + reps)]

@@ -64,6 +64,9 @@ class RepRecord:
     ts_lost: np.ndarray | None = None  # [T] robots lost by each timeseries row (None: zeros)
     trace: dict | None = None      # tick, robot, phase (TRACE_PHASES codes), area, opinion: arrays
     n_changes: int | None = None   # state changes (the engine's unit of work; None: not counted)
+    # imperfect feedback (docs/model.md, "Exploration and feedback")
+    feedback_lost: int = 0         # measurements lost (feedback_prob)
+    feedback_pending: int = 0      # measurements still pending at the end, never applied
 
 
 def run_id(point: int, rep: int) -> str:

@@ -193,3 +193,28 @@ def risk_generator(seed: int, rep: int, use: int) -> np.random.Generator:
 def risk_states(seed: int, first_rep: int, reps: int) -> np.ndarray:
     """xoshiro256** states [reps, 4] of the DAMAGE stream, for the compiled engine."""
     return _run_states([seed, RISK_TAG], first_rep + np.arange(reps), DAMAGE)
+
+
+# --- the feedback stream (docs/model.md, "Exploration and feedback") -------------------
+#
+# Whether a visit's measurement reaches its robot (feedback_prob) is drawn from a stream
+# of its own, seeded by (seed, rep) alone like the risk stream: the robots' decisions,
+# the world and the senses draw exactly what they drew before, and every design point
+# run with the same seed draws the same sequence of uniforms. Nothing is drawn from it
+# when feedback_prob = 1.
+
+FEEDBACK_TAG = 0x66656564             # "feed"
+
+
+def feedback_seed_sequence(seed: int, rep: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([int(seed), FEEDBACK_TAG], spawn_key=(int(rep),))
+
+
+def feedback_generator(seed: int, rep: int) -> np.random.Generator:
+    """NumPy Generator of repetition ``rep``'s feedback stream (the reference twin)."""
+    return np.random.default_rng(feedback_seed_sequence(seed, rep))
+
+
+def feedback_states(seed: int, first_rep: int, reps: int) -> np.ndarray:
+    """xoshiro256** states [reps, 4] of the feedback streams, for the compiled engine."""
+    return _run_states([seed, FEEDBACK_TAG], first_rep + np.arange(reps))

@@ -139,4 +139,35 @@ SCENARIOS: dict[str, dict] = {
     "info_gain_adopt": _s(algorithm="dmmd_info_gain", **(_EASY | dict(vote_adopt=True))),
     "skip": _s(algorithm="dmmd_skip", **_EASY),
     "skip_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(skip_margin=0.3))),
+    # the exploration phase (issue 22; docs/model.md, "Exploration and feedback"): alone
+    # (with the ring buffer of 30), with sharing, with 3 areas and vote_adopt, and in the
+    # difficult world with sticky adoption and the rules the phase holds off (skip,
+    # info_gain)
+    "explore": _s(algorithm="dmmd_explore", **(_EASY | dict(explore_visits=2))),
+    "explore_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(explore_visits=2))),
+    "explore_three_areas": _s(algorithm="dmmd", **(_EASY | dict(
+        rates=[1 / 20, 1 / 50, 1 / 25], max_ticks=100_000, explore_visits=1, vote_adopt=True))),
+    "explore_sticky_rules": _s(algorithm="dmmd", **(_DIFF | dict(
+        explore_visits=4, vote_adopt=True, adopt_rule="sticky", skip_margin=0.25,
+        target_rule="info_gain"))),
+    # imperfect feedback (issue 22): lost measurements, measurements applied about one
+    # visit cycle (~400 ticks here) or several later, on both controllers, with sharing,
+    # 3 areas, vote_adopt under both adopt_rules, the full posterior and the exposure
+    # estimator, and with the exploration phase
+    "feedback_lost": _s(algorithm="dmmd", **(_EASY | dict(feedback_prob=0.6))),
+    "feedback_delay": _s(algorithm="dmmd", **(_EASY | dict(feedback_delay=400))),
+    # (delay 40: due at the end of a nest stay or of a skip about half the time)
+    "feedback_sharing": _s(algorithm="dmmd_sharing", **(_EASY | dict(feedback_prob=0.7,
+                                                                      feedback_delay=40,
+                                                                      skip_margin=0.3))),
+    "feedback_three_areas": _s(algorithm="dmmd", **(_EASY | dict(
+        rates=[1 / 20, 1 / 50, 1 / 25], max_ticks=100_000, feedback_prob=0.8, feedback_delay=500,
+        vote_adopt=True, explore_visits=1))),
+    "feedback_sticky": _s(algorithm="dmmd", **(_DIFF | dict(
+        feedback_prob=0.75, feedback_delay=1500, vote_adopt=True, adopt_rule="sticky",
+        ci_window=0))),
+    "feedback_exposure": _s(algorithm="dmmd", **(_DIFF | dict(
+        estimator="exposure", ci_window=60, feedback_delay=800))),
+    "feedback_baseline": _s(algorithm="baseline", **(_EASY | dict(feedback_prob=0.6,
+                                                                   feedback_delay=300)), **_BASE),
 }

@@ -142,6 +142,10 @@ def metric_names(name: str) -> list[str]:
         m += ["robots_lost", "reason"]
     if p.skip_margin > 0:
         m.append("visits_skipped")
+    if p.feedback_prob < 1:
+        m.append("feedback_lost")
+    if p.feedback_delay > 0:
+        m.append("feedback_pending")
     return m
 
 
@@ -225,7 +229,8 @@ def pooled_cluster_p(xa, runa, xb, runb, bins: int = POOLED_BINS) -> float:
 def per_run(res, K: int) -> pd.DataFrame:
     d = res.runs.set_index("rep")
     out = d[["end_tick", "accuracy", "events_observed", "events_exposed", "mean_t_obs", "mean_t_diss",
-             "reason", "robots_lost", "visits_skipped"] + [f"visits_{k}" for k in range(K)]].copy()
+             "reason", "robots_lost", "visits_skipped", "feedback_lost", "feedback_pending"]
+            + [f"visits_{k}" for k in range(K)]].copy()
     mx = res.samples.groupby(["rep", "area"]).x.mean().unstack()
     for k in range(K):
         out[f"mean_x_{k}"] = mx[k] if k in mx.columns else np.nan

@@ -22,11 +22,11 @@ from .. import codes
 from ..outputs import RUN_OUTPUTS
 from ..params import Params, make_params
 from ..result import RepRecord
-from ..seeding import rep_states, risk_states, sense_states, world_states
+from ..seeding import feedback_states, rep_states, risk_states, sense_states, world_states
 from ..system import usable_cores
 from .failures import breakdown_schedule
 from .layout import (LOOP_FIELDS, allocate_output, allocate_risk, allocate_state, event_capacity_guess,
-                     kernel_params, sample_capacity_guess, trace_capacity_guess)
+                     feedback_room, kernel_params, sample_capacity_guess, trace_capacity_guess)
 from .quantile import run_tables
 
 __all__ = ["run_batch", "kernel_cached", "loop_key"]
@@ -136,11 +136,12 @@ def default_threads() -> int:
 
 
 def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int,
-         trace_capacity: int = 0, threads: int | None = None):
-    """Run one batch. ``streams`` = (robot [R, 4], world [R, K, 4], sensing [R, 4]) states;
-    ``risk`` = the risk buffers' inputs (damage stream, breakdown schedule)."""
+         trace_capacity: int = 0, threads: int | None = None, room: tuple | None = None):
+    """Run one batch. ``streams`` = (robot [R, 4], world [R, K, 4], sensing [R, 4],
+    feedback [R, 4]) states; ``risk`` = the risk buffers' inputs (damage stream, breakdown
+    schedule); ``room``: the pending-feedback rings' sizes (layout.feedback_room)."""
     reps = streams[0].shape[0]
-    st = allocate_state(p, reps, *streams)
+    st = allocate_state(p, reps, *streams, room=room)
     out = allocate_output(p, reps, capacity, event_capacity, trace_capacity)
     rk = allocate_risk(p, reps, risk)
     from .kernel import loop_for
@@ -233,14 +234,28 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0
     streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas),
                sense_states(seed, point, first_rep, reps) if noisy else np.zeros((reps, 4), np.uint64))
+    # the feedback stream (seeding.py): drawn from only when feedback_prob < 1
+    streams += (feedback_states(seed, first_rep, reps) if p.feedback_prob < 1.0
+                else np.zeros((reps, 4), np.uint64),)
     # the risk stream: seeded by (seed, rep) alone (seeding.py); nothing drawn when off
     risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
             *breakdown_schedule(p, seed, first_rep, reps))
+    return _batch(p, kp, streams, risk, samples, robots, events, trace, feedback_room(p))
+
+
+def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bool, trace: bool,
+           room: tuple) -> list[RepRecord]:
+    """The records of one batch; repetitions whose pending-feedback rings overflowed
+    ``room`` are run again from their seeds with twice the room (the slots never past
+    feedback.slots_bound, which no run can overflow)."""
+    from .feedback import LEN, LOST, OVER, slots_bound
+
+    reps = streams[0].shape[0]
     capacity = sample_capacity_guess(p) if samples else 0
     # the trace's hazard events are the events log's (kernel_params: rec_events)
     e_capacity = event_capacity_guess(p) if kp.rec_events else 0
     t_capacity = trace_capacity_guess(p) if trace else 0
-    st, out, rk = _run(p, kp, streams, risk, capacity, e_capacity, t_capacity)
+    st, out, rk = _run(p, kp, streams, risk, capacity, e_capacity, t_capacity, room=room)
     # repetitions whose samples, events or trace overflowed the guess are rerun from their
     # seeds with enough room (a repetition's result does not depend on its batch)
     over = np.flatnonzero((out.s_len > capacity) | (out.e_len > e_capacity) | (out.tr_len > t_capacity))
@@ -255,7 +270,7 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
                         held=sum(int(getattr(a, "nbytes", 0)) for part in (st, out, rk) for a in part),
                         trace_rows=t_room if trace else 0)
         _, out2, _ = _run(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
-                          s_room, e_room, t_room)
+                          s_room, e_room, t_room, room=room)
         extra = {j: (out2, m) for m, j in enumerate(over)}
     recs = []
     for r in range(reps):
@@ -268,6 +283,8 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
             ts_events=out.ts_events[r, :n].copy(),
             n_lost=p.n_robots - int(rk.n[r, codes.ALIVE]), first_loss_tick=int(rk.out[r, codes.FIRST_LOSS]),
             skipped_visits=int(rk.out[r, codes.SKIPS]), ts_lost=rk.ts_lost[r, :n].copy(),
+            feedback_lost=int(st.fb_meta[r, :, LOST].sum()),
+            feedback_pending=int(st.fb_meta[r, :, LEN].sum()),
         )
         o, m = extra.get(r, (out, r))
         if samples:
@@ -288,6 +305,13 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
                           "events": st.own_samples[r].copy(), "visits": st.visits[r].copy(),
                           "lost_tick": rk.lost_tick[r].copy()}
         recs.append(rec)
+    over = np.flatnonzero(st.fb_meta[:, :, OVER].any(axis=1))
+    if over.size:
+        bigger = (min(2 * room[0], slots_bound(p)), 2 * room[1])
+        redo = _batch(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
+                      samples, robots, events, trace, bigger)
+        for m, j in enumerate(over):
+            recs[j] = redo[m]
     return recs
 
 

@@ -8,6 +8,8 @@
 from .. import codes
 from .jit import cold, step
 
+from . import feedback
+
 from .belief import ceil_ticks, set_opinion
 from .choice import argmin_random
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, make_key
@@ -57,11 +59,36 @@ def arrive(st, out, r, i, t, kp, tab):
 @step
 def end_measuring(st, out, r, i, t, kp, tab):
     """Adapt the timer to the events seen; maybe select an opinion."""
-    K = kp.n_areas
     k = st.target[r, i]
-    n = st.visit_n[r, i]
     end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
+    changed = False
+    # feedback.py: a lost measurement changes nothing, a delayed one waits
+    if not kp.feedback or feedback.at_once(st, r, i, k, t, kp):
+        changed = measurement(st, r, i, k, st.visit_n[r, i], st.t_obs[r, i], kp)
+    st.phase[r, i] = RETURNING
+    return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
+
+
+@step
+def apply_due(st, r, i, t, kp, tab):
+    """feedback_delay: before robot i's transition at tick t, its measurements due by t,
+    oldest first (feedback.py). True if the opinion changed."""
+    changed = False
+    while True:
+        j = feedback.next_due(st, r, i, t)
+        if j == codes.NO_SLOT:
+            break
+        q = st.fb_q[r, i, j]
+        changed |= measurement(st, r, i, q[feedback.AREA], q[feedback.N], q[feedback.T_OBS], kp)
+    return changed
+
+
+@step
+def measurement(st, r, i, k, n, t_obs, kp):
+    """A visit's measurement (n events in t_obs ticks in area k) reaches robot i: adapt
+    the timer, book the visit in the histories, maybe select an opinion."""
+    K = kp.n_areas
     j = k if kp.base_timer_rule == codes.TIMER_PER_AREA else 0
     timer = st.base_timer[r, i, j]
     if n > 1:
@@ -79,7 +106,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
         st.bring_len[r, i] += 1
     h = st.aring_head[r, i, k]
     st.aring_n[r, i, k, h] = n
-    st.aring_ticks[r, i, k, h] = st.t_obs[r, i]
+    st.aring_ticks[r, i, k, h] = t_obs
     st.aring_head[r, i, k] = (h + 1) % w
     if st.aring_len[r, i, k] < w:
         st.aring_len[r, i, k] += 1
@@ -115,8 +142,7 @@ def end_measuring(st, out, r, i, t, kp, tab):
                 if best < 0 or rate < best_rate:
                     best, best_rate = kk, rate
             changed = set_opinion(st, r, i, best, K)
-    st.phase[r, i] = RETURNING
-    return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
+    return changed
 
 
 @step

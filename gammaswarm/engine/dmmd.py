@@ -8,7 +8,7 @@ Each returns the robot's next timer key and whether its opinion changed
 from .. import codes
 from .jit import cold, step
 
-from . import info_gain, nest, sharing, skip
+from . import explore, feedback, info_gain, nest, sharing, skip
 from .adoption import adopt_vote, after_belief_change
 from .belief import add_to_window, ceil_ticks, dissemination_time, refresh_interval
 from .choice import argmax_random, argmin_random
@@ -39,18 +39,26 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
     """End of Nesting: vote (or warm-up choice) for the area to visit."""
     K = kp.n_areas
     rng = st.rng[r]
-    if kp.skip_margin > 0.0 and skip.skips(st.opinion, st.own_samples, st.lo, st.hi, r, i, K,
+    if kp.explore_visits > 0:
+        # explore.py: in the exploration phase, round-robin, no ballot, no skip
+        target = explore.target(st, r, i, kp)
+        if target != codes.NO_AREA:
+            nest.leave(st, r, i, t, kp, tally)
+            st.target[r, i] = target
+            st.phase[r, i] = LEAVING
+            return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), False
+    if kp.skip_margin > 0.0 and skip.skips(st.opinion, st.known, st.lo, st.hi, r, i, K,
                                            kp.warmup_samples, kp.skip_margin):
         # the stay goes on for another t_diss (skip.py; the run loop counts the skip)
         return make_key(t + dissemination_time(st, r, i, kp), NESTING, i, kp.robot_bits), False
     nest.leave(st, r, i, t, kp, tally)
     warm = False
     for k in range(K):
-        if st.own_samples[r, i, k] < kp.warmup_samples:
+        if st.known[r, i, k] < kp.warmup_samples:
             warm = True
     changed = False
     if warm:
-        target = argmin_random(st.own_samples[r, i], K, rng)
+        target = argmin_random(st.known[r, i], K, rng)
     else:
         if kp.message_loss > 0.0:
             for k in range(K):
@@ -102,19 +110,23 @@ def end_measuring(st, out, r, i, t, kp, tab):
     k = st.target[r, i]
     end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
-    if kp.estimator == codes.INTERARRIVAL:
-        updated = st.visit_n[r, i] > 0
-        st.a[r, i, k] = st.work_a[r, i]
-        st.b[r, i, k] = st.work_b[r, i]
-    else:
-        st.a[r, i, k], st.b[r, i, k] = add_to_window(
-            st, r, i, k, st.a[r, i, k], st.b[r, i, k], float(st.visit_n[r, i]),
-            float(st.t_obs[r, i]), kp)
-        updated = True
     changed = False
-    if updated:
-        refresh_interval(st, r, i, k, tab, kp)
-        changed = after_belief_change(st, r, i, kp)
+    # feedback.py: a lost measurement changes nothing, a delayed one waits
+    if not kp.feedback or feedback.at_once(st, r, i, k, t, kp):
+        if kp.estimator == codes.INTERARRIVAL:
+            updated = st.visit_n[r, i] > 0
+            st.a[r, i, k] = st.work_a[r, i]
+            st.b[r, i, k] = st.work_b[r, i]
+        else:
+            st.a[r, i, k], st.b[r, i, k] = add_to_window(
+                st, r, i, k, st.a[r, i, k], st.b[r, i, k], float(st.visit_n[r, i]),
+                float(st.t_obs[r, i]), kp)
+            updated = True
+        if kp.feedback:
+            st.known[r, i, k] += st.visit_n[r, i]
+        if updated:
+            refresh_interval(st, r, i, k, tab, kp)
+            changed = after_belief_change(st, r, i, kp)
     st.phase[r, i] = RETURNING
     return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
 
@@ -144,3 +156,37 @@ def enter_nest(st, out, r, i, t, kp, tab):
     if kp.sharing:
         nest.defer_sum(st, r, i, t)
     return make_key(t + t_diss, NESTING, i, kp.robot_bits), changed
+
+
+@step
+def apply_due(st, r, i, t, kp, tab):
+    """feedback_delay: before robot i's transition at tick t, its measurements due by t,
+    oldest first, each a belief change with the opinion recomputed (feedback.py). True if
+    the opinion changed."""
+    changed = False
+    while True:
+        j = feedback.next_due(st, r, i, t)
+        if j == codes.NO_SLOT:
+            break
+        k = st.fb_q[r, i, j, feedback.AREA]
+        n = st.fb_q[r, i, j, feedback.N]
+        a = st.a[r, i, k]
+        b = st.b[r, i, k]
+        if kp.estimator == codes.INTERARRIVAL:
+            for _ in range(n):
+                a, b = add_to_window(st, r, i, k, a, b, 1.0, feedback.pop_sample(st, r, i), kp)
+        else:
+            a, b = add_to_window(st, r, i, k, a, b, float(n),
+                                 float(st.fb_q[r, i, j, feedback.T_OBS]), kp)
+        st.known[r, i, k] += n
+        if n > 0 or kp.estimator != codes.INTERARRIVAL:
+            if kp.sharing and st.in_sums[r, i] == 1:
+                # a nesting robot (end of its stay, or a skip) is in the nest's belief
+                # sums (nest.py): they follow its belief, as its neighbours would hear it
+                st.sum_a[r, k] += a - st.a[r, i, k]
+                st.sum_b[r, k] += b - st.b[r, i, k]
+            st.a[r, i, k] = a
+            st.b[r, i, k] = b
+            refresh_interval(st, r, i, k, tab, kp)
+            changed |= after_belief_change(st, r, i, kp)
+    return changed

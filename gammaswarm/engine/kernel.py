@@ -138,6 +138,11 @@ def _build(SWITCHES):
                     continue
                 i = key_robot(key, B)
                 phase = key_phase(key, B)
+                if kp.feedback_delay > 0:  # feedback.py: measurements due, before the transition
+                    if kp.controller == codes.BASELINE:
+                        changed |= baseline.apply_due(st, r, i, t, kp, tab)
+                    else:
+                        changed |= dmmd.apply_due(st, r, i, t, kp, tab)
                 # the controller's transition, written out here rather than in a sub-step: every
                 # level of inlined calls re-processes all the code below it when compiling
                 if kp.controller == codes.BASELINE:

@@ -74,6 +74,12 @@ State = namedtuple("State", [
     "rng",          # uint64 [R, 4]
     "scratch_i",    # int64 [R, K] vote tally
     "scratch_f",    # float64 [R, 3, K] shared-belief accumulators
+    # imperfect feedback (feedback.py); with feedback off, known is own_samples itself
+    "known",        # int64 [R, N, K] samples of the measurements applied (warm-up, skip)
+    "fb_rng",       # uint64 [R, 4] the feedback stream (seeding.feedback_states)
+    "fb_meta",      # int64 [R, N, feedback.COLUMNS] rings' heads and lengths, losses
+    "fb_q",         # int64 [R, N, P, 4] pending measurements (due, area, n, t_obs)
+    "fb_x",         # float64 [R, N, S] their interarrival samples
 ])
 
 # Robots at risk (failures.py): state and outputs in a tuple of their own, passed only to
@@ -100,8 +106,30 @@ Output = namedtuple("Output", [
 ])
 
 
+def feedback_room(p: Params) -> tuple[int, int]:
+    """First sizes (P, S) of the pending-measurement rings (feedback.py): P at most
+    ``feedback.slots_bound(p)``; S a generous guess of the samples pending. A repetition
+    that overflows either is run again with both doubled (engine.run_batch)."""
+    if p.feedback_delay == 0:
+        return 1, 1
+    from .feedback import slots_bound
+
+    slots = min(slots_bound(p), 32)
+    from ..algorithms import get_algorithm
+
+    interarrival = p.estimator == "interarrival" and get_algorithm(p.algorithm).controller == "dmmd"
+    horizon = min(p.feedback_delay, p.max_ticks) + 2 * p.travel_ticks
+    samples = int(min(3 * (_top_rate(p) + p.false_alarm_rate) * horizon + 256, 1 << 20)) if interarrival else 1
+    return slots, samples
+
+
 def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: np.ndarray,
-                   sense_states: np.ndarray) -> State:
+                   sense_states: np.ndarray, feedback_states: np.ndarray | None = None,
+                   room: tuple[int, int] | None = None) -> State:
+    """``feedback_states``: the feedback streams [R, 4] (zeros when None); ``room``: the
+    sizes (P, S) of the pending-measurement rings (default ``feedback_room(p)``)."""
+    from .feedback import COLUMNS
+
     R, N, K = reps, p.n_robots, p.n_areas
     W = max(p.ci_window, 1)
     Wb = p.base_window
@@ -110,6 +138,11 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
     def z(*shape, dtype=i64):
         return np.zeros(shape, dtype=dtype)
 
+    P, S = room or feedback_room(p)
+    own_samples = z(R, N, K)
+    feedback = p.feedback_prob < 1.0 or p.feedback_delay > 0
+    if feedback_states is None:
+        feedback_states = np.zeros((R, 4), np.uint64)
     lo, hi = z(R, N, K, dtype=f64), z(R, N, K, dtype=f64)
     if p.separation_level != p.ci_level:
         sep_lo, sep_hi = z(R, N, K, dtype=f64), z(R, N, K, dtype=f64)
@@ -124,7 +157,7 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, K, dtype=f64),
         bring_n=z(R, N, Wb), bring_len=z(R, N), bring_head=z(R, N),
         a=z(R, N, K, dtype=f64), b=z(R, N, K, dtype=f64), lo=lo, hi=hi,
-        sep_lo=sep_lo, sep_hi=sep_hi, own_samples=z(R, N, K), visits=z(R, N, K),
+        sep_lo=sep_lo, sep_hi=sep_hi, own_samples=own_samples, visits=z(R, N, K),
         ring_len=z(R, N, K), ring_head=z(R, N, K), tally_base=z(R, N, K),
         aring_n=z(R, N, K, Wb), aring_ticks=z(R, N, K, Wb), aring_len=z(R, N, K),
         aring_head=z(R, N, K),
@@ -138,6 +171,9 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
         pending_tick=np.full(R, NO_TICK, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
         scratch_i=z(R, K), scratch_f=z(R, 3, K, dtype=f64),
+        known=z(R, N, K) if feedback else own_samples,
+        fb_rng=np.array(feedback_states, dtype=np.uint64, order="C", copy=True),
+        fb_meta=z(R, N, COLUMNS), fb_q=z(R, N, P, 4), fb_x=z(R, N, S, dtype=f64),
     )
 
 

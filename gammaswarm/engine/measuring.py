@@ -2,7 +2,7 @@
 
 from .jit import step
 
-from . import lists
+from . import feedback, lists
 from .heap import MEASURING
 from .sensing import restart_alarms
 
@@ -20,6 +20,8 @@ def start_visit(st, out, r, i, k, t, t_obs, kp):
     out.n_t_obs[r] += 1
     if kp.false_alarm_rate > 0.0:
         restart_alarms(st, r, t, kp)
+    if kp.feedback:
+        feedback.start_visit(st, r, i, kp)
 
 
 @step

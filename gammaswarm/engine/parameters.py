@@ -97,6 +97,10 @@ KERNEL = (
     Derived("never_tick", ("max_ticks", "init_wait_max", "t_diss_max"), lambda p, c: 2 * c.tick_cap),
     "failure_rate",    # breakdowns per robot and tick (0: no breakdown is scheduled)
     Derived("n_rate_changes", ("rate_changes",), lambda p, c: len(p.rate_changes), loop=None),
+    # exploration and imperfect feedback (explore.py, feedback.py): feedback on at all
+    "explore_visits", "feedback_prob", "feedback_delay",
+    Derived("feedback", ("feedback_prob", "feedback_delay"),
+            lambda p, c: p.feedback_prob < 1.0 or p.feedback_delay > 0, loop=None),
 )
 
 

@@ -15,6 +15,7 @@ memorylessness: robots start and stop measuring at whole ticks).
 from .. import codes
 from .jit import step
 
+from . import feedback
 from .belief import add_to_window
 from .rng import exponential, randint, uniform
 from .world import NO_EVENT, tick_of
@@ -30,8 +31,15 @@ def perceive(st, out, r, i, k, tick, kp):
     st.visit_n[r, i] += 1
     st.own_samples[r, i, k] += 1
     if kp.controller == codes.DMMD and kp.estimator == codes.INTERARRIVAL:
-        st.work_a[r, i], st.work_b[r, i] = add_to_window(
-            st, r, i, k, st.work_a[r, i], st.work_b[r, i], 1.0, float(x), kp)
+        if not kp.feedback:
+            st.work_a[r, i], st.work_b[r, i] = add_to_window(
+                st, r, i, k, st.work_a[r, i], st.work_b[r, i], 1.0, float(x), kp)
+        elif st.fb_meta[r, i, feedback.NOW_LOST] == 0:  # feedback.py: lost, delayed or now
+            if kp.feedback_delay > 0:
+                feedback.push_sample(st, r, i, float(x))
+            else:
+                st.work_a[r, i], st.work_b[r, i] = add_to_window(
+                    st, r, i, k, st.work_a[r, i], st.work_b[r, i], 1.0, float(x), kp)
     if kp.rec_samples:
         s = out.s_len[r]
         if s < out.s_tick.shape[1]:
