@@ -179,12 +179,11 @@ def _print_design(spec, n_tasks: int, share: int | None, workers: int | None) ->
     console = _print_table(make_table, title=title)
     if len(spec.points) > MAX_SUMMARY_ROWS:
         console.print(f"... and {len(spec.points) - MAX_SUMMARY_ROWS} more points")
+    listed = ", the hungriest listed one" if spec.validated is not None else ""
     memory = (f"memory: a repetition needs up to {format_bytes(spec.rep_peak)} "
-              f"(design point {spec.rep_peak_point})")
+              f"(design point {spec.rep_peak_point}{listed})")
     if share is not None:
         memory += f"; {format_bytes(share)} available to each of {workers} worker{'s' if workers > 1 else ''}"
-    if spec.validated is not None:
-        memory += " among the listed points"
     console.print(memory, markup=False)
     if spec.validated is not None:
         console.print(f"note: only the {spec.validated} listed points were validated (the design has "
