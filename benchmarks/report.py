@@ -36,6 +36,39 @@ EXPLANATIONS: dict[str, str] = {
         "process start in ~0.5 s."),
 }
 
+EXPLANATIONS.update({
+    "tp_memory": (
+        "Why: the limit is the largest worker process of the old process backend, measured at "
+        "6ec6735; the package alone (gammaswarm, pandas, pyarrow, Numba and the loaded run loops) "
+        "now takes about 275 MiB in any process, the 16 simulate calls in one process peak at "
+        "about 360 MiB, and a sweep on threads holds two tasks at once in its one process. "
+        "`--processes` (largest process about 380 MiB, twice the import cost in all) or "
+        "`--workers 1` (about 380 MiB) trade speed for less; the process tree is smaller on "
+        "threads than with worker processes (one import instead of three)."),
+    "tp_fixed": (
+        "A net figure: the sweep runs two tasks at once with one engine thread each, which beats "
+        "the one process's split of each batch over two threads by more than its Python work "
+        "costs, so it can be negative. Gross, a task's Python work is per column (a runs table "
+        "has ~75: pandas builds it, conform_arrow converts it, Parquet encodes it, then an "
+        "fsync), about 15-25 ms on an idle core and several times that on the shared machine "
+        "(cProfile of run_task); on threads it overlaps the other task's engine. Less than "
+        "5 ms gross needs the runs table built as Arrow from the records without pandas "
+        "(not done)."),
+    "tp_small": (
+        "Why: with one repetition of 10^4 ticks a task's engine part is under a millisecond, so "
+        "the sweep's per-task costs (its tables, their Parquet file, an fsync and a rename per "
+        "task, see the fixed cost per task) are the whole difference; the shared disk's fsync "
+        "latency counts fully here."),
+    "tp_paper": (
+        "Why: not found in the time of issue 24. The figure is noisy on the shared machine "
+        "(load 5-15 during these runs): two pairs of the same commands timed by hand at load "
+        "about 5 gave 0.98x and 1.34x (median 1.16x), against 1.27x for the old process "
+        "backend's replacement at load 12. The sweep pays, beyond the simulate calls, each "
+        "task's tables in the sweep's schema, their Parquet files with an fsync, the "
+        "summary read back from disk and its table, and two engine threads that share the "
+        "cores with the GIL-bound work of the other task."),
+})
+
 COMMAND = "python -m benchmarks"
 
 
