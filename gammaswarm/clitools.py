@@ -208,7 +208,12 @@ def whole_number(value, lo: int | None = None) -> int:
 def integer(lo: int | None = None) -> Callable[[str], int]:
     """A typer ``parser`` for integer options (:func:`whole_number`)."""
     def parse(value):
-        return whole_number(value, lo)
+        try:
+            return whole_number(value, lo)
+        except ValueError as e:
+            # as a BadParameter: click before 8.3 words a parser's ValueError as
+            # "Invalid value for '--reps': 0", dropping its message
+            raise typer.BadParameter(str(e)) from None
     parse.__name__ = "integer"
     return parse
 

@@ -180,6 +180,22 @@ def test_design_sizes_and_mapping():
     assert grid.sweep.points[grid.n_points].overrides["obs_factor"] == grid.values[0]["obs_factor"]
 
 
+@pytest.mark.parametrize("seed", [0, 7])
+def test_a_morris_design_is_the_same_for_every_seed_whatever_the_global_generator(seed):
+    """SALib up to 1.5.1 seeds NumPy's global generator only for a true seed: at seed 0,
+    the default sample_seed, each draw was different and a rerun was refused as another
+    sweep (gammaswarm seeds it itself: sensitivity/spec._draw)."""
+    from gammaswarm.sensitivity.spec import _draw
+
+    np.random.seed(3)
+    after = np.random.random()
+    np.random.seed(1)
+    first = _draw("morris", 6, 3, False, 4, seed)
+    np.random.seed(3)
+    assert np.array_equal(first, _draw("morris", 6, 3, False, 4, seed))
+    assert np.random.random() == after  # the caller's global generator is left as it was
+
+
 # ================================================================ index computation
 
 # Ishigami (a = 7, b = 0.1) on [-pi, pi]^3: S1 = (0.3139, 0.4424, 0), ST = (0.5576, 0.4424,

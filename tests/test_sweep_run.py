@@ -102,9 +102,11 @@ def test_dataset_layout_schema_and_readers(spec, serial):
         files = sorted((serial / table).iterdir())
         assert len(files) == 8 and all(f.name.startswith("task-p") for f in files)
         # one schema; the footer says which sweep, task and table each file belongs to
-        schemas = {pq.read_schema(f).with_metadata(
-            {k: v for k, v in pq.read_schema(f).metadata.items() if k != b"gammaswarm"}) for f in files}
-        assert len(schemas) == 1, f"{table}: files differ in schema"
+        # (compared, not hashed: pyarrow 15 cannot hash a schema with metadata)
+        schemas = [pq.read_schema(f).with_metadata(
+            {k: v for k, v in pq.read_schema(f).metadata.items() if k != b"gammaswarm"}) for f in files]
+        assert all(s.equals(schemas[0], check_metadata=True) for s in schemas), \
+            f"{table}: files differ in schema"
         for f in files:
             meta = json.loads(pq.read_schema(f).metadata[b"gammaswarm"])
             assert meta == {"spec_hash": spec.hash, "task": f.stem, "table": table}

@@ -238,7 +238,16 @@ def _draw(method: str, n: int, d: int, second_order: bool, levels: int, seed: in
             from SALib.sample import sobol
             return sobol.sample(problem, n, calc_second_order=second_order, scramble=True, seed=seed)
         from SALib.sample import morris
-        return morris.sample(problem, n, num_levels=levels, seed=seed)
+        # SALib up to 1.5.1 draws Morris trajectories from NumPy's global generator and
+        # seeds it only for a true seed (``if seed:``): seed 0, the default sample_seed,
+        # was not seeded at all. Seeded here for every seed (newer SALib draws from its
+        # own Generator and ignores the global one), and the global generator restored.
+        state = np.random.get_state()
+        np.random.seed(seed)
+        try:
+            return morris.sample(problem, n, num_levels=levels, seed=seed)
+        finally:
+            np.random.set_state(state)
 
 
 def _ranges(table: Any, base: dict, grid: dict | None) -> tuple[dict, set]:
