@@ -15,7 +15,7 @@ from numba import njit, typeof
 from numba.core.errors import TypingError
 
 import gammaswarm as gs
-from gammaswarm.engine import kernel, rng
+from gammaswarm.engine import kernel, numba_compat, rng
 from gammaswarm.engine.jit import leaf
 from gammaswarm.engine.ref import TupleRef
 
@@ -49,7 +49,7 @@ _enter = njit(nogil=True, _nrt=False)(kernel._enter.py_func)
 def _run(todo, kp, tab, st, out, rk):
     sig = (typeof(todo), TupleRef(typeof(kp)), typeof(tab), TupleRef(typeof(st)),
            TupleRef(typeof(out)), TupleRef(typeof(rk)))
-    _enter(kernel._address(_toy_loop, sig), todo, kp, tab, st, out, rk)
+    _enter(numba_compat.address_of(_toy_loop, sig), todo, kp, tab, st, out, rk)
 
 
 def test_a_loop_called_by_address_writes_through_its_references():

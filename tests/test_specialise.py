@@ -18,7 +18,8 @@ from gammaswarm.engine import kernel, layout, loop_key, quantile
 from gammaswarm.engine.failures import breakdown_schedule
 from gammaswarm.engine.jit import step
 from gammaswarm.engine.ref import local, ref
-from gammaswarm.engine.specialise import GROUPS, Specialising, folded, switches
+from gammaswarm.engine.numba_compat import Specialising
+from gammaswarm.engine.specialise import GROUPS, folded, switches
 from gammaswarm.params import ConfigError, make_params
 from gammaswarm.seeding import rep_states, sense_states, world_states
 
@@ -138,7 +139,7 @@ def test_the_inliner_copies_a_prepared_sub_step_once(monkeypatch):
     block copied for real is copied a second time, and that copy is the block itself. If
     Numba stops making the second copy, this fails (and the loops would still be right:
     the blocks are plain again after each inline)."""
-    from gammaswarm.engine import specialise as sp
+    from gammaswarm.engine import numba_compat as sp
 
     seen = {"real": 0, "same": 0}
     real, same = sp._Prepared.__deepcopy__, sp._Copy.__deepcopy__

@@ -3,7 +3,9 @@
 Public entry: :func:`run_batch`, called by ``gammaswarm.simulate``. It validates
 nothing (``Params`` is already validated), sizes the buffers, runs the Numba kernel
 over all repetitions and hands back one ``RepRecord`` per repetition. Kernels know
-nothing of files, the CLI or pandas.
+nothing of files, the CLI or pandas; importing this package loads NumPy and Numba, not
+pandas, and compiles nothing (Numba's cache is checked before the first loop is compiled
+or loaded: numba_compat.ensure_fresh_cache).
 """
 
 from __future__ import annotations
@@ -11,17 +13,13 @@ from __future__ import annotations
 import os
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
-
-import hashlib
-import inspect
-from pathlib import Path
 
 from .. import codes
 from ..outputs import RUN_OUTPUTS
 from ..params import Params, make_params
-from ..result import RepRecord
 from ..seeding import feedback_states, rep_states, risk_states, sense_states, world_states
 from ..system import usable_cores
 from .failures import breakdown_schedule
@@ -30,27 +28,6 @@ from .layout import (LOOP_FIELDS, allocate_output, allocate_risk, allocate_state
 from .quantile import run_tables
 
 __all__ = ["run_batch", "kernel_cached", "loop_key"]
-
-_STAMP = "gammaswarm-engine.hash"
-
-
-def _cache_paths():
-    """The directories where Numba's cache locators would keep the run loop's code, in
-    Numba's order of preference (the first is the one it uses)."""
-    from numba.core.caching import CacheImpl
-
-    from . import kernel
-
-    py_func = kernel.run_reps
-    for cls in CacheImpl._locator_classes:
-        try:
-            loc = cls.from_function(py_func, inspect.getfile(py_func))
-            path = Path(loc.get_cache_path()) if loc is not None else None
-        except Exception:  # a locator that does not apply here
-            continue
-        if path is not None:
-            yield path
-
 
 # the fields of Params that decide a run's loop (specialise.GROUPS, via kernel_params:
 # layout.LOOP_FIELDS, made from the parameters' loop metadata); tests/test_specialise.py
@@ -73,58 +50,42 @@ def loop_key(p: Params) -> tuple:
     return key
 
 
-def _marker(key: tuple, cache: Path | None) -> Path | None:
-    """A file in Numba's cache directory ``cache`` (the first of ``_cache_paths``: the one
-    Numba uses) saying the loop for ``key`` is compiled there."""
-    return None if cache is None else cache / f"kernel.loop-{'-'.join(str(int(v)) for v in key)}.ok"
+def _marker(key: tuple | None, cache: Path | None) -> Path | None:
+    """A file in Numba's cache directory ``cache`` (the first of numba_compat.cache_dirs:
+    the one Numba uses) saying the loop for ``key`` (None: the plain loop) is compiled there."""
+    if cache is None:
+        return None
+    name = "plain" if key is None else "-".join(str(int(v)) for v in key)
+    return cache / f"kernel.loop-{name}.ok"
+
+
+def _plain() -> bool:
+    from . import numba_compat
+
+    return not numba_compat.specialising()
 
 
 def kernel_cached(keys=None) -> bool:
     """Whether the run loops for ``keys`` (loop_key values; default: dmmd's) are
     compiled already: loaded in this process, or in Numba's cache (then a first run
     only loads them). The CLI says so when they are not."""
-    from . import kernel
+    from . import kernel, numba_compat
 
+    numba_compat.ensure_fresh_cache()
     if keys is None:
         keys = [loop_key(make_params({}))]
-    cache = next(_cache_paths(), None)
+    if _plain():  # one loop for every key
+        kernel, keys = numba_compat.plain_kernel(), [None]
+    cache = next(numba_compat.cache_dirs(), None)
     for key in keys:
-        loop = kernel._LOOPS.get(tuple(key))
+        key = None if key is None else tuple(key)
+        loop = kernel._LOOPS.get(key)
         if loop is not None and loop.compiled:
             continue
-        marker = _marker(tuple(key), cache)
+        marker = _marker(key, cache)
         if marker is None or not marker.exists():
             return False
     return True
-
-
-def _refresh_numba_cache() -> None:
-    """Drop compiled kernels built from other engine sources.
-
-    Numba's cache checks only the source file of the cached function, not the files of
-    the sub-steps it inlines, so an edit to ``dmmd.py`` would leave ``kernel.run_reps``'s
-    cached machine code stale. A hash of all engine sources, stamped beside the cache,
-    decides instead. Read-only caches are left alone."""
-    here = Path(__file__).parent
-    sources = sorted(here.glob("*.py"))
-    digest = hashlib.sha256(b"".join(f.read_bytes() for f in sources)).hexdigest()
-    modules = {f.stem for f in sources}
-    for path in _cache_paths():
-        stamp = path / _STAMP
-        try:
-            if stamp.exists() and stamp.read_text() == digest:
-                continue
-            if path.is_dir():
-                for f in path.iterdir():
-                    if f.suffix in (".nbi", ".nbc", ".ok") and f.name.split(".")[0] in modules:
-                        f.unlink(missing_ok=True)
-            path.mkdir(parents=True, exist_ok=True)
-            stamp.write_text(digest)
-        except OSError:
-            continue
-
-
-_refresh_numba_cache()
 
 
 def default_threads() -> int:
@@ -144,16 +105,18 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
     st = allocate_state(p, reps, *streams, room=room)
     out = allocate_output(p, reps, capacity, event_capacity, trace_capacity)
     rk = allocate_risk(p, reps, risk)
-    from .kernel import loop_for
+    from .kernel import runner
     from .specialise import switches
 
-    key = switches(kp)
     tab = run_tables(p.ci_level, p.separation_level)
     threads = min(threads or default_threads(), reps)
     # contiguous blocks, so threads never write neighbouring repetitions' counters
     blocks = np.array_split(np.arange(reps, dtype=np.int64), threads)
-    # compiled (or loaded) here, in the calling thread, for these buffers' types
-    run_on_threads(loop_for(kp, key).bind(kp, tab, st, out, rk), blocks)
+    # compiled (or loaded) here, in the calling thread, for these buffers' types: the
+    # specialised loop for the run's switches, or the plain one (numba_compat.py)
+    run = runner(kp, tab, st, out, rk)
+    key = None if _plain() else switches(kp)
+    run_on_threads(run, blocks)
     if key not in _MARKED:  # compiled or loaded by now, whoever called it first
         _mark_cached(key)
     return st, out, rk
@@ -162,9 +125,11 @@ def _run(p: Params, kp, streams, risk: tuple, capacity: int, event_capacity: int
 _MARKED: set = set()   # loops this process has marked (or tried to) as in Numba's cache
 
 
-def _mark_cached(key: tuple) -> None:
+def _mark_cached(key: tuple | None) -> None:
+    from .numba_compat import cache_dirs
+
     _MARKED.add(key)  # once per process: a cache that cannot be written stays so
-    marker = _marker(key, next(_cache_paths(), None))
+    marker = _marker(key, next(cache_dirs(), None))
     try:
         if marker is not None and marker.parent.is_dir() and any(marker.parent.glob("kernel.*.nbi")):
             marker.touch()
@@ -225,10 +190,13 @@ _scalar = {"int64": int, "float64": float}   # a RunOutput's number as the recor
 
 def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int = 0,
               samples: bool = False, robots: bool = False, events: bool = False,
-              trace: bool = False, check_rerun=None) -> list[RepRecord]:
-    """``check_rerun``: memory.check_rerun, or what stands in for it, called before a
-    repetition whose records overflowed their room is rerun with more (api.simulate
-    passes it; the engine does not import the memory module, which imports it)."""
+              trace: bool = False, check_rerun=None) -> list:
+    """One ``result.RepRecord`` per repetition. ``check_rerun``: memory.check_rerun, or
+    what stands in for it, called before a repetition whose records overflowed their room
+    is rerun with more (api.simulate passes it; the engine does not import the memory
+    module, which imports it)."""
+    from ..result import RepRecord  # here, not at import: result loads pandas
+
     kp = kernel_params(p, rec_samples=samples, rec_events=events, rec_trace=trace)
     # the sensing stream is drawn from only by noisy sensing (sensing.py): seeded only then
     noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0

@@ -16,18 +16,22 @@ the loop's address. A loop has no Python wrapper of its own: unboxing the named 
 ~150 arrays is code as large as a small loop's (about 1.2 s of each loop's first
 compile), and it is the same for every loop, so it is compiled once. ``_enter`` hands
 the loop references to the named tuples (ref.py), so a loop's arguments are six words.
+
+In a plain engine (``PLAIN``: numba_compat's fallback, or its plain copy of these
+modules) there is one loop, with every switch a runtime value (``_build(None)``), an
+ordinary ``njit`` function that Python calls (:class:`PlainLoop`). :func:`runner` picks
+the loop for a batch, and falls back to the plain one if a specialised one fails to
+compile.
 """
 
 import gc
 import threading
 from contextlib import contextmanager
 
-from numba import njit, typeof, types
-from numba._dispatcher import compute_fingerprint
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import typeof, types
 
-from .jit import spec_loop
+from . import numba_compat as _compat
+from .jit import PLAIN, spec_loop
 from .ref import TupleRef, local, ref
 from .specialise import folded, switches
 
@@ -40,7 +44,8 @@ from .recording import log_change, log_event, terminated, write_row
 
 
 def _build(SWITCHES):
-    """The run loop for the key ``SWITCHES`` (specialise.switches), not yet compiled."""
+    """The run loop for the key ``SWITCHES`` (specialise.switches; None: the plain loop,
+    nothing folded), not yet compiled."""
 
     def run_reps(todo, kp_, tab, st_, out_, rk_):
         """Simulate each repetition listed in ``todo`` (indices into the batch's buffers) to
@@ -183,35 +188,21 @@ def _build(SWITCHES):
 _TODO = types.int64[::1]
 
 
-@intrinsic
-def _call(typingctx, addr, todo, kp, tab, st, out, rk):
-    """Call the compiled loop at ``addr`` (Numba's calling convention) with the other
-    arguments; an exception it raises is passed on to the caller. ``todo`` must be the
-    type loops are compiled for (``Loop.address``: contiguous int64), else this does not
-    type: a strided array passed to a loop compiled for a contiguous one would be read
-    wrongly, not refused."""
-    if todo != _TODO:
-        return None
-    args = (todo, kp, tab, st, out, rk)
-
-    def codegen(context, builder, sig, llargs):
-        fnty = context.call_conv.get_function_type(types.none, args)
-        fn = builder.inttoptr(llargs[0], fnty.as_pointer())
-        status, _ = context.call_conv.call_function(builder, fn, types.none, args, llargs[1:])
-        with cgutils.if_unlikely(builder, status.is_error):
-            context.call_conv.return_status_propagate(builder, status)
-        return context.get_dummy_value()
-
-    return types.none(addr, *args), codegen
+if not PLAIN:
+    #: calls a loop by its address (numba_compat.loop_caller)
+    _call = _compat.loop_caller(_TODO)
 
 
-@njit(cache=True, nogil=True, _nrt=False)
 def _enter(addr, todo, kp, tab, st, out, rk):
     """Python's way into a loop (module docstring): without the GIL, run the loop at
     ``addr`` on the repetitions ``todo``. Only for the engine's own tuples (layout.py):
     Numba's cache index lists every type it was compiled for, and a process that cannot
     import one of them cannot load the index."""
     _call(addr, todo, ref(kp), tab, ref(st), ref(out), ref(rk))
+
+
+if not PLAIN:
+    _enter = _compat.entry(_enter)
 
 
 @contextmanager
@@ -235,27 +226,8 @@ ENTER_OPT = 1
 
 
 def _compile_enter(sig: tuple) -> None:
-    """Compile ``_enter`` for ``sig`` at LLVM level ENTER_OPT (Numba reads its level when
-    it builds each pass manager; its compiler lock keeps other compilations out)."""
-    from numba.core import config
-    from numba.core.compiler_lock import global_compiler_lock
-
-    with global_compiler_lock:
-        level = config.OPT
-        config.OPT = type(level)(ENTER_OPT)
-        try:
-            _enter.compile(sig)
-        finally:
-            config.OPT = level
-
-
-def _address(dispatcher, sig: tuple) -> int:
-    """The address of ``dispatcher``'s machine code for the argument types ``sig``
-    (compiled, or loaded from Numba's cache, first if need be)."""
-    if sig not in dispatcher.overloads:
-        dispatcher.compile(sig)
-    cres = dispatcher.overloads[sig]
-    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    """Compile ``_enter`` for ``sig`` at LLVM level ENTER_OPT."""
+    _compat.compile_at_level(_enter, sig, ENTER_OPT)
 
 
 class Loop:
@@ -273,7 +245,7 @@ class Loop:
         from Numba's cache) at the first request, with ``_enter`` for the same types."""
         args = (kp, tab, st, out, rk)
         # Numba's own fingerprint of the arguments' types: ~10 us, where typeof takes ~1 ms
-        seen = tuple((type(v), compute_fingerprint(v)) for v in args)
+        seen = tuple((type(v), _compat.fingerprint(v)) for v in args)
         addr = self._addr.get(seen)
         if addr is None:
             arg_types = tuple(typeof(v) for v in args)
@@ -281,7 +253,7 @@ class Loop:
             sig = (_TODO, TupleRef(kp_t), tab_t, TupleRef(st_t), TupleRef(out_t), TupleRef(rk_t))
             enter_sig = (types.int64, _TODO) + arg_types
             with _LOCK, _collector_paused():
-                addr = _address(self.dispatcher, sig)
+                addr = _compat.address_of(self.dispatcher, sig)
                 if enter_sig not in _enter.overloads:
                     _compile_enter(enter_sig)
                 self._addr[seen] = addr
@@ -290,6 +262,31 @@ class Loop:
     def bind(self, kp, tab, st, out, rk):
         addr = self.address(kp, tab, st, out, rk)
         return lambda todo: _enter(addr, todo, kp, tab, st, out, rk)
+
+    def __call__(self, todo, kp, tab, st, out, rk):
+        self.bind(kp, tab, st, out, rk)(todo)
+
+    @property
+    def compiled(self) -> bool:
+        return bool(self.dispatcher.overloads)
+
+
+class PlainLoop:
+    """The plain engine's run loop (module docstring): every switch a runtime value, an
+    ordinary njit function without the GIL that Python calls with the named tuples."""
+
+    def __init__(self):
+        self.key = None
+        self.dispatcher = _build(None)
+
+    def bind(self, kp, tab, st, out, rk):
+        sig = (_TODO,) + tuple(typeof(v) for v in (kp, tab, st, out, rk))
+        d = self.dispatcher
+        if sig not in d.overloads:  # compiled (or loaded) here, in the calling thread
+            with _LOCK, _collector_paused():
+                if sig not in d.overloads:
+                    d.compile(sig)
+        return lambda todo: d(todo, kp, tab, st, out, rk)
 
     def __call__(self, todo, kp, tab, st, out, rk):
         self.bind(kp, tab, st, out, rk)(todo)
@@ -308,15 +305,32 @@ def loop_for(kp, key: tuple | None = None) -> Loop:
     call): ``key`` is ``switches(kp)`` or another key whose folded switches equal kp's,
     which gives the same results (e.g. the controller's loop with every group a runtime
     value); a key folding other values is refused."""
-    key = switches(kp) if key is None else tuple(key)
-    wrong = [f for f, v in folded(key).items() if getattr(kp, f) != v]
-    if wrong:
-        raise ValueError(f"loop {key} folds {', '.join(wrong)} to values this run does not have")
+    _compat.ensure_fresh_cache()
+    if PLAIN:
+        _compat.warn_plain()
+        key = None
+    else:
+        key = switches(kp) if key is None else tuple(key)
+        wrong = [f for f, v in folded(key).items() if getattr(kp, f) != v]
+        if wrong:
+            raise ValueError(f"loop {key} folds {', '.join(wrong)} to values this run does not have")
     with _LOCK:
         loop = _LOOPS.get(key)
         if loop is None:
-            loop = _LOOPS[key] = Loop(key)
+            loop = _LOOPS[key] = PlainLoop() if PLAIN else Loop(key)
     return loop
+
+
+def runner(kp, tab, st, out, rk, key: tuple | None = None):
+    """``run(todo)``, the loop for ``kp`` (see loop_for) bound to one batch's buffers,
+    compiled or loaded first, in the calling thread. A specialised loop that fails to
+    compile makes this process plain (numba_compat.fall_back): the plain loop runs it."""
+    if not PLAIN and _compat.specialising():
+        try:
+            return loop_for(kp, key).bind(kp, tab, st, out, rk)
+        except Exception as e:  # noqa: BLE001 -- any failure of Numba's internals
+            _compat.fall_back(e)
+    return _compat.plain_kernel().loop_for(kp).bind(kp, tab, st, out, rk)
 
 
 def run_reps(todo, kp, tab, st, out, rk):
