@@ -48,10 +48,19 @@ def configs() -> dict[str, tuple[dict, str, int]]:
     return out
 
 
+def _dtype_name(col: pd.Series) -> str:
+    """The column's dtype as pandas 3 names it: a column of text is ``str`` there and
+    ``object`` before (the rows hash alike), so the lowest versions CI tests (pandas 2.2)
+    reproduce the same fingerprints."""
+    if col.dtype == object and pd.api.types.infer_dtype(col, skipna=True) in ("string", "empty"):
+        return "str"
+    return str(col.dtype)
+
+
 def table_hash(df: pd.DataFrame, columns: list[str]) -> str:
     rows = pd.util.hash_pandas_object(df[columns], index=False).to_numpy()
     h = hashlib.sha256(rows.tobytes())
-    h.update(json.dumps([str(df[c].dtype) for c in columns]).encode())
+    h.update(json.dumps([_dtype_name(df[c]) for c in columns]).encode())
     return h.hexdigest()
 
 
