@@ -92,10 +92,10 @@ FAILING_COMPILE = r"""
 import gammaswarm as gs
 from gammaswarm.engine import numba_compat as nc
 
-def broken(self):
+def broken(*args):
     raise RuntimeError("a Numba that moved")
 
-nc.Specialising.define_pipelines = broken
+nc.address_of = broken  # the last step of compiling (or loading) a specialised loop
 a = gs.simulate(algorithm="dmmd", reps=2, seed=5, max_ticks=200_000)
 b = gs.simulate(algorithm="baseline", reps=2, seed=5, max_ticks=200_000)
 assert not nc.specialising()
@@ -105,18 +105,15 @@ print(a.runs.end_tick.tolist(), b.runs.end_tick.tolist())
 
 @pytest.mark.slow
 def test_a_failing_specialised_compile_falls_back_to_the_plain_loop_with_one_warning():
-    # its own Numba cache: a cached specialised loop would load without compiling
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as cache:
-        run = _python(FAILING_COMPILE, plain=False, extra_env={"NUMBA_CACHE_DIR": cache})
+    run = _python(FAILING_COMPILE, plain=False)
     assert run.returncode == 0, run.stderr[-3000:]
     lines = [line for line in run.stderr.splitlines() if line.startswith("gammaswarm:")]
     assert len(lines) == 1 and "compiling a specialised run loop failed" in lines[0], run.stderr[-2000:]
     assert "a Numba that moved" in lines[0]
-    want = _python(FAILING_COMPILE.replace("nc.Specialising.define_pipelines = broken", "")
+    want = _python(FAILING_COMPILE.replace("nc.address_of = broken", "")
                    .replace("assert not nc.specialising()", "assert nc.specialising()"), plain=False)
     assert want.returncode == 0, want.stderr[-3000:]
+    assert "gammaswarm:" not in want.stderr
     assert run.stdout == want.stdout
 
 

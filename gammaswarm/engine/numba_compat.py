@@ -23,9 +23,11 @@ Tested on Numba :data:`TESTED` (pyproject.toml bounds Numba to these minor versi
 **The fallback.** When the internals are missing (an ImportError or AttributeError
 importing or probing them here), when ``GAMMASWARM_PLAIN_JIT=1``, or when compiling a
 specialised loop fails, the engine runs a *plain* loop instead: the same source, compiled
-by public Numba only (``njit(cache=True)``, sub-steps as plain function calls, every switch
-a runtime value, entered from Python as a normal dispatcher). It gives the same tables
-bit for bit (tests/test_compat.py); only its first compile is slower. A one-line warning
+by plain ``njit(cache=True)`` (sub-steps as plain function calls, every switch a runtime
+value, entered from Python as a normal dispatcher; two options that make calls cheap only
+where a probe compile accepts them, :func:`_lean_options`). It gives the same tables
+bit for bit (tests/test_compat.py), with a slower first compile and ~4x the time per state
+change (docs/architecture.md). A one-line warning
 (``gammaswarm: ...``, stderr) says so once per process. When the engine itself was
 imported specialised, the plain loop's modules are the engine's modules imported a second
 time (:func:`plain_kernel`), so that every sub-step there is plain too.
@@ -129,7 +131,7 @@ def warn_plain() -> None:
             return
         _state["warned"] = True
     print(f"gammaswarm: {plain_reason()}: run loops compiled plainly "
-          "(the same results; their first compile is slower)", file=sys.stderr, flush=True)
+          "(the same results, more slowly)", file=sys.stderr, flush=True)
 
 
 def fall_back(error: BaseException) -> None:
