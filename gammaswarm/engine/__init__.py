@@ -195,8 +195,6 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     what stands in for it, called before a repetition whose records overflowed their room
     is rerun with more (api.simulate passes it; the engine does not import the memory
     module, which imports it)."""
-    from ..result import RepRecord  # here, not at import: result loads pandas
-
     kp = kernel_params(p, rec_samples=samples, rec_events=events, rec_trace=trace)
     # the sensing stream is drawn from only by noisy sensing (sensing.py): seeded only then
     noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0
@@ -216,6 +214,7 @@ def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bo
     """The records of one batch; repetitions whose pending-feedback rings overflowed
     ``room`` are run again from their seeds with twice the room (the slots never past
     feedback.slots_bound, which no run can overflow)."""
+    from ..result import RepRecord  # here, not at import: result loads pandas
     from .feedback import LEN, LOST, OVER, slots_bound
 
     reps = streams[0].shape[0]
