@@ -134,7 +134,7 @@ def test_fold_switches_replaces_reads_by_the_keys_constants():
 
 
 def test_the_inliner_copies_a_prepared_sub_step_once(monkeypatch):
-    """specialise._copied_once relies on Numba's InlineWorker.inline_ir deep-copying the
+    """numba_compat._copied_once relies on Numba's InlineWorker.inline_ir deep-copying the
     callee twice (the second copy dropped by the pass): with the installed Numba every
     block copied for real is copied a second time, and that copy is the block itself. If
     Numba stops making the second copy, this fails (and the loops would still be right:
