@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .report import write_report
 from .suite import MEASUREMENTS, REPO, Config, run_suite
+from .throughput import measure_throughput
 
 DEFAULT_OUT = REPO / "benchmarks" / "RESULTS.md"
 
@@ -62,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
     cfg = Config(quick=args.quick, only=only)
-    results = run_suite(cfg, previous=previous if args.only else None)
+    # measurements whose modules build on suite.py are handed in (no import circle)
+    results = run_suite(cfg, previous=previous if args.only else None,
+                        extra={"throughput": measure_throughput})
     paths = write_report(results, out)
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     failed = [n for n, m in results["measurements"].items() if m.get("status") == "failed" and n in only]

@@ -743,7 +743,7 @@ def machine_info() -> dict:
     return info
 
 
-def run_suite(cfg: Config, previous: dict | None = None) -> dict:
+def run_suite(cfg: Config, previous: dict | None = None, extra: dict | None = None) -> dict:
     """Run the selected measurements; results of others are kept from ``previous``
     (same mode only), so ``--only`` refreshes part of RESULTS.md."""
     results = {"mode": cfg.mode, "measurements": {}}
@@ -754,12 +754,10 @@ def run_suite(cfg: Config, previous: dict | None = None) -> dict:
     ok, why = engine_status()
     results["engine"] = {"available": ok, "status": why}
     from .revisions import measure_revisions
-    from .throughput import measure_throughput
 
     funcs = {"batch": measure_batch, "quantile": measure_quantile, "paper": measure_paper,
-             "throughput": measure_throughput,
              "scaling": measure_scaling, "compile": measure_compile, "baselines": measure_baselines,
-             "revisions": lambda c: measure_revisions(c, REPO), "calibrate": measure_calibrate}
+             "revisions": lambda c: measure_revisions(c, REPO), "calibrate": measure_calibrate} | (extra or {})
     needs_engine = {"batch", "quantile", "scaling"}
     t_all = time.perf_counter()
     for name in MEASUREMENTS:
