@@ -125,7 +125,7 @@ class Evaluator:
             return self.backend.description
         if self.client is not None or self.scheduler:
             return "dask"
-        return "this process" if self.workers == 1 else f"{self.workers} local processes"
+        return "this process" if self.workers == 1 else f"{self.workers} threads of this process"
 
     # --- evaluation ----------------------------------------------------------------
     def simulate(self, sets: list[dict], seeds: list[int], points: list[int] | None = None) -> np.ndarray:
