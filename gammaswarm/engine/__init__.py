@@ -206,11 +206,11 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     # the risk stream: seeded by (seed, rep) alone (seeding.py); nothing drawn when off
     risk = ((risk_states(seed, first_rep, reps) if p.damage_prob > 0 else np.zeros((reps, 4), np.uint64)),
             *breakdown_schedule(p, seed, first_rep, reps))
-    return _batch(p, kp, streams, risk, samples, robots, events, trace, feedback_room(p))
+    return _batch(p, kp, streams, risk, samples, robots, events, trace, feedback_room(p), check_rerun)
 
 
 def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bool, trace: bool,
-           room: tuple) -> list[RepRecord]:
+           room: tuple, check_rerun=None) -> list[RepRecord]:
     """The records of one batch; repetitions whose pending-feedback rings overflowed
     ``room`` are run again from their seeds with twice the room (the slots never past
     feedback.slots_bound, which no run can overflow)."""
@@ -276,7 +276,7 @@ def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bo
     if over.size:
         bigger = (min(2 * room[0], slots_bound(p)), 2 * room[1])
         redo = _batch(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
-                      samples, robots, events, trace, bigger)
+                      samples, robots, events, trace, bigger, check_rerun)
         for m, j in enumerate(over):
             recs[j] = redo[m]
     return recs
