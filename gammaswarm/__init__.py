@@ -3,6 +3,7 @@ timing of random hazard events (Aguirre et al., Bayesian decentralized decision-
 for multi-robot systems)."""
 
 from .errors import ConfigError, OutputError
+from .lazy import lazy_names
 from .params import Params, make_params, PARAMETERS, PRESETS, ENVIRONMENTS
 
 __version__ = "0.1.0"
@@ -15,16 +16,4 @@ __all__ = ["simulate", "Params", "make_params", "Result", "ConfigError", "Output
 _DEFINED_IN = {"simulate": "api", "Result": "result"}
 
 
-def __getattr__(name):  # PEP 562
-    module = _DEFINED_IN.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from importlib import import_module
-
-    value = getattr(import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _DEFINED_IN)  # PEP 562

@@ -26,7 +26,6 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional
 
 import numpy as np
 
@@ -325,7 +324,6 @@ def render(movie: Movie, out: str | os.PathLike, *, fps: float = 15.0, ticks_per
     ticks = frame_ticks(movie.end_tick, fps=fps, ticks_per_frame=ticks_per_frame, duration=duration)
     import matplotlib
     import matplotlib.ticker
-    from matplotlib import animation
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Rectangle

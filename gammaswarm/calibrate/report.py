@@ -57,7 +57,6 @@ def write_report(out: Path, spec, samples, history, summary, dpi: int = 110) -> 
     paths = {}
     abc = spec.method == "abc"
     params = list(spec.parameters)
-    w = samples["weight"].to_numpy(dtype=float)
     best = summary["best"]["values"]
     rows = samples if abc else samples.sort_values("distance", kind="stable").head(
         max(1, int(np.ceil(0.1 * len(samples)))))

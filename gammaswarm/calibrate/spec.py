@@ -12,11 +12,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..errors import read_toml_file
 from ..params import PARAMETERS, ConfigError, make_params, unknown_key_error
 
 __all__ = ["CalibrationSpec", "FittedParameter", "Target", "load_calibration_spec",
@@ -165,17 +165,7 @@ class CalibrationSpec:
 # --- loading ---------------------------------------------------------------------
 
 def load_calibration_spec(path: str | Path) -> CalibrationSpec:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as e:
-        raise ConfigError(f"cannot read calibration file {path}: {e.strerror or e}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: invalid TOML: {e}") from None
+    data, text = read_toml_file(path, "calibration")
     return parse_calibration_spec(data, source=str(path), text=text)
 
 

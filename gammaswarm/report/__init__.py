@@ -8,22 +8,12 @@ written by ``gammaswarm run --out`` or ``gammaswarm sweep`` (``docs/analysis.md`
 writes ``report.md``, ``build`` puts them together, ``cli`` adds the command.
 """
 
+from ..lazy import lazy_names
+
 # Imported on first use, so that the command line's help loads no matplotlib.
 _DEFINED_IN = {"make_report": "build", "Report": "build"}
 
 __all__ = list(_DEFINED_IN)
 
 
-def __getattr__(name):  # PEP 562: import the module that defines ``name`` on first use
-    module = _DEFINED_IN.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from importlib import import_module
-
-    value = getattr(import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _DEFINED_IN)  # PEP 562

@@ -58,6 +58,6 @@ def report(
         typer.echo(f"  {f.file}  {f.title}")
     for name in rep.tables:
         typer.echo(f"  {name}")
-    typer.echo(f"  report.md")
+    typer.echo("  report.md")
     for why in rep.sections_skipped.values():
         typer.echo(f"note: skipped: {why}")

@@ -79,7 +79,7 @@ def render(rep: Report) -> str:
     if implied:
         facts.append(f"- also varying, determined by the above: {', '.join(f'`{k}`' for k in implied)}")
     facts.append(f"- tables: {', '.join(ds.tables)}")
-    facts.append(f"- environments: " + "; ".join(s.label for s in rep.settings))
+    facts.append("- environments: " + "; ".join(s.label for s in rep.settings))
     out.append("\n".join(facts) + "\n")
     if rep.notes:
         out.append("**Notes.**\n\n" + "\n".join(f"- {n}" for n in rep.notes) + "\n")

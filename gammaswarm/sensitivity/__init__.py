@@ -8,6 +8,8 @@ tables, ``figures`` into plots; ``cli`` is ``gammaswarm sensitivity``. See
 ``docs/sensitivity.md``.
 """
 
+from ..lazy import lazy_names
+
 # Imported on first use, so that the command line's help loads neither NumPy nor SALib.
 # ``gammaswarm.sensitivity.analyze`` is the module; the study's analysis is
 # ``gammaswarm.analysis.sensitivity(path)`` (or ``gammaswarm.sensitivity.analyze.analyze``).
@@ -17,16 +19,4 @@ _DEFINED_IN = {"SensitivitySpec": "spec", "load_sensitivity": "spec", "parse_sen
 __all__ = list(_DEFINED_IN)
 
 
-def __getattr__(name):  # PEP 562: import the module that defines ``name`` on first use
-    module = _DEFINED_IN.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from importlib import import_module
-
-    value = getattr(import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _DEFINED_IN)  # PEP 562

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..errors import read_text_file
 from ..params import PARAMETERS, ConfigError, make_params, unknown_key_error
 from ..sweep.design import grid_points, is_power_of_two, scale_unit
 from ..sweep.spec import (DEFAULT_BLOCK, ENGINES, MAX_POINTS, SweepSpec, _grid, _int, _param_table,
@@ -106,13 +107,7 @@ def setting_label(setting: dict) -> str:
 # --- loading -------------------------------------------------------------------------
 
 def load_sensitivity(path: str | Path, *, dry_run: bool = False) -> SensitivitySpec:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ConfigError(f"cannot read sensitivity file {path}: {e.strerror or e}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    text = read_text_file(path, "sensitivity")
     return parse_sensitivity(text, source=str(path), dry_run=dry_run)
 
 

@@ -6,6 +6,8 @@ owns the output directory (schema, manifest, resume), ``cli`` the ``sweep`` comm
 See ``docs/sweeps.md``.
 """
 
+from ..lazy import lazy_names
+
 # Names are imported on first use, so that ``gammaswarm sweep --help`` (which imports
 # ``gammaswarm.sweep.cli``) loads neither NumPy nor pandas.
 _DEFINED_IN = {"SweepSpec": "spec", "DesignPoint": "spec", "load_spec": "spec", "parse_spec": "spec",
@@ -14,16 +16,4 @@ _DEFINED_IN = {"SweepSpec": "spec", "DesignPoint": "spec", "load_spec": "spec", 
 __all__ = list(_DEFINED_IN)
 
 
-def __getattr__(name):  # PEP 562: import the module that defines ``name`` on first use
-    module = _DEFINED_IN.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from importlib import import_module
-
-    value = getattr(import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _DEFINED_IN)  # PEP 562

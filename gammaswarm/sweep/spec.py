@@ -18,13 +18,13 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from operator import attrgetter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import read_toml_file
 from ..params import PARAMETERS, ConfigError, Params, make_params, unknown_key_error
 from ..result import TABLES
 from .design import SAMPLE_METHODS, SampleDesign, check_disjoint, is_power_of_two
@@ -198,17 +198,7 @@ class SweepSpec:
 # --- loading ---------------------------------------------------------------------
 
 def load_spec(path: str | Path, *, dry_run: bool = False) -> SweepSpec:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is fine
-    except OSError as e:
-        raise ConfigError(f"cannot read sweep file {path}: {e.strerror or e}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: invalid TOML: {e}") from None
+    data, _ = read_toml_file(path, "sweep")
     return parse_spec(data, source=str(path), dry_run=dry_run)
 
 
