@@ -194,6 +194,8 @@ def _parse(data: dict, source: str, text: str) -> CalibrationSpec:
     if "budget" not in data:
         raise ConfigError("budget is missing: the most parameter sets to simulate, e.g. budget = 400")
     budget = _int(data["budget"], "budget", 1)
+    from ..sweep.spec import _param_table  # here: sweep.spec loads pandas, and --help reads this module
+
     base = _param_table(data.get("base", {}), "base")
     max_ticks = data.get("max_ticks")
     if max_ticks is not None:
@@ -409,17 +411,6 @@ def output_columns(params) -> list[str]:
     skip = set(_ID_COLUMNS) | set(param_columns(params))
     return [c for c in runs.columns if c not in skip and pd.api.types.is_numeric_dtype(runs[c].dtype)
             and not pd.api.types.is_bool_dtype(runs[c].dtype)]
-
-
-def _param_table(table: Any, where: str) -> dict:
-    if not isinstance(table, dict):
-        raise ConfigError(f"{where} must be a table of parameters, got {table!r}")
-    for key, value in table.items():
-        if key not in PARAMETERS:
-            raise ConfigError(f"{where}: {unknown_key_error(key)}")
-        if isinstance(value, dict):
-            raise ConfigError(f"{where}.{key} must be a value, not a table")
-    return dict(table)
 
 
 def _int(value: Any, name: str, lo: int) -> int:
