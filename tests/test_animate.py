@@ -21,6 +21,8 @@ import gammaswarm as gs
 from gammaswarm.animate import movie
 from gammaswarm.cli import _register_subcommands, app
 
+from cli_support import one_line_exit_2
+
 _register_subcommands()
 runner = CliRunner()
 
@@ -32,15 +34,6 @@ RUN = ["--max-ticks", "6000", "--termination", "none", *SETS]
 
 def animate(*args):
     return runner.invoke(app, ["animate", *args])
-
-
-def one_line_exit_2(r, *needles):
-    assert r.exit_code == 2, r.output
-    lines = r.output.strip().splitlines()
-    assert len(lines) == 1, r.output
-    for n in needles:
-        assert n in lines[0], lines[0]
-    assert "Traceback" not in r.output
 
 
 def frames(path) -> list[np.ndarray]:

@@ -24,6 +24,8 @@ from gammaswarm.calibrate.run import weighted_quantile
 from gammaswarm.cli import _register_subcommands, app
 from gammaswarm.params import ConfigError
 
+from cli_support import one_line_exit_2
+
 sys.path.insert(0, str(Path(__file__).parent))
 from sweep_support import ROOT  # noqa: E402
 
@@ -131,11 +133,7 @@ def test_cli_refuses_bad_specs_in_one_line_and_writes_nothing(name, text, messag
     path.write_text(text)
     out = tmp_path / "out"
     r = runner.invoke(app, ["calibrate", str(path), "--out", str(out)])
-    assert r.exit_code == 2, r.output
-    lines = [line for line in r.output.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.output
-    assert message in r.output, (message, r.output)
-    assert "Traceback" not in r.output
+    one_line_exit_2(r, message)
     assert not out.exists()
 
 

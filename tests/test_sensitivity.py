@@ -21,6 +21,8 @@ from gammaswarm.params import ConfigError
 from gammaswarm.sensitivity import analyze_runs, parse_sensitivity
 from gammaswarm.sensitivity.indices import noise
 
+from cli_support import one_line_exit_2
+
 sys.path.insert(0, str(Path(__file__).parent))
 from sweep_support import BASE, ROOT  # noqa: E402
 
@@ -143,10 +145,7 @@ def test_cli_refuses_bad_specs_before_anything_runs(name, text, tmp_path):
     path.write_text(text)
     out = tmp_path / "out"
     r = runner.invoke(app, ["sensitivity", str(path), "--out", str(out)])
-    assert r.exit_code == 2, r.output
-    lines = [line for line in r.output.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.output
-    assert "Traceback" not in r.output
+    one_line_exit_2(r)
     assert not out.exists()
 
 

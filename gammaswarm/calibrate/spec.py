@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import read_toml_file
+from ..errors import as_int, check_head, read_toml_file
 from ..params import PARAMETERS, ConfigError, make_params, unknown_key_error
 
 __all__ = ["CalibrationSpec", "FittedParameter", "Target", "load_calibration_spec",
@@ -177,23 +177,12 @@ def parse_calibration_spec(data: dict, source: str = "<calibration>", text: str 
 
 
 def _parse(data: dict, source: str, text: str) -> CalibrationSpec:
-    for key in data:
-        if key not in TOP_KEYS:
-            raise ConfigError(f"unknown key {key!r} in the calibration file; valid keys: "
-                              f"{', '.join(TOP_KEYS)}")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ConfigError(f"description must be a string, got {description!r}")
-    if "method" not in data:
-        raise ConfigError(f"method is missing: one of {', '.join(METHODS)}")
-    method = data["method"]
-    if method not in METHODS:
-        raise ConfigError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    reps = _int(data.get("reps", 32), "reps", 1)
-    seed = _int(data.get("seed", 1), "seed", 0)
+    description, method = check_head(data, TOP_KEYS, "calibration", METHODS)
+    reps = as_int(data.get("reps", 32), "reps", 1)
+    seed = as_int(data.get("seed", 1), "seed", 0)
     if "budget" not in data:
         raise ConfigError("budget is missing: the most parameter sets to simulate, e.g. budget = 400")
-    budget = _int(data["budget"], "budget", 1)
+    budget = as_int(data["budget"], "budget", 1)
     from ..sweep.spec import _param_table  # here: sweep.spec loads pandas, and --help reads this module
 
     base = _param_table(data.get("base", {}), "base")
@@ -201,7 +190,7 @@ def _parse(data: dict, source: str, text: str) -> CalibrationSpec:
     if max_ticks is not None:
         if "max_ticks" in base:
             raise ConfigError("max_ticks is given both at the top level and in [base]; keep one")
-        max_ticks = _int(max_ticks, "max_ticks", 1)
+        max_ticks = as_int(max_ticks, "max_ticks", 1)
     fixed = dict(base) | ({"max_ticks": max_ticks} if max_ticks is not None else {})
     try:
         make_params(fixed)
@@ -216,7 +205,7 @@ def _parse(data: dict, source: str, text: str) -> CalibrationSpec:
         if key in data:
             raise ConfigError(f"{key} applies to method = "
                               f"{'abc' if method == 'optimize' else 'optimize'} only; remove it")
-    population = _int(data.get("population", DEFAULT_POPULATION), "population", 2)
+    population = as_int(data.get("population", DEFAULT_POPULATION), "population", 2)
     acceptance = data.get("acceptance", DEFAULT_ACCEPTANCE)
     if (isinstance(acceptance, bool) or not isinstance(acceptance, (int, float))
             or not 0 < acceptance <= 1):
@@ -229,7 +218,7 @@ def _parse(data: dict, source: str, text: str) -> CalibrationSpec:
                               f"(population / acceptance = {batch} parameter sets); raise the "
                               f"budget or lower the population")
     else:
-        batch = min(_int(data.get("batch", DEFAULT_BATCH), "batch", 1), budget)
+        batch = min(as_int(data.get("batch", DEFAULT_BATCH), "batch", 1), budget)
     spec = CalibrationSpec(source=source, text=text, method=method, reps=reps, seed=seed,
                            budget=budget, base=base, parameters=parameters, targets=targets,
                            where_points=where_points, population=population,
@@ -413,11 +402,3 @@ def output_columns(params) -> list[str]:
             and not pd.api.types.is_bool_dtype(runs[c].dtype)]
 
 
-def _int(value: Any, name: str, lo: int) -> int:
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} must be an integer, got {value!r}")
-    if value < lo:
-        raise ConfigError(f"{name} must be >= {lo}, got {value}")
-    return value

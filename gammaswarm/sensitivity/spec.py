@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import read_text_file
+from ..errors import as_int, check_head, read_text_file
 from ..params import PARAMETERS, ConfigError, make_params, unknown_key_error
 from ..sweep.design import grid_points, is_power_of_two, scale_unit
-from ..sweep.spec import (DEFAULT_BLOCK, ENGINES, MAX_POINTS, SweepSpec, _grid, _int, _param_table,
+from ..sweep.spec import (DEFAULT_BLOCK, ENGINES, MAX_POINTS, SweepSpec, _grid, _param_table,
                           format_value, parse_spec)
 
 __all__ = ["SensitivitySpec", "load_sensitivity", "parse_sensitivity", "METHODS", "DERIVED_OUTPUTS",
@@ -125,32 +125,21 @@ def parse_sensitivity(text: str, source: str = "<sensitivity>", *, dry_run: bool
 
 
 def _parse(data: dict, text: str, source: str, dry_run: bool = False) -> SensitivitySpec:
-    for key in data:
-        if key not in TOP_KEYS:
-            raise ConfigError(f"unknown key {key!r} in the sensitivity file; valid keys: "
-                              f"{', '.join(TOP_KEYS)}")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ConfigError(f"description must be a string, got {description!r}")
-    method = data.get("method")
-    if method is None:
-        raise ConfigError(f"method is missing: one of {', '.join(METHODS)}")
-    if method not in METHODS:
-        raise ConfigError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    description, method = check_head(data, TOP_KEYS, "sensitivity", METHODS)
     if "n" not in data:
         what = ("the base sample size N, a power of 2 (N (d + 2) design points)" if method == "sobol"
                 else "the number of trajectories (n (d + 1) design points)")
         raise ConfigError(f"n is missing: method {method} needs {what}")
-    n = _int(data["n"], "n", 2 if method == "morris" else 1)
+    n = as_int(data["n"], "n", 2 if method == "morris" else 1)
     if method == "sobol" and not is_power_of_two(n):
         raise ConfigError(f"n must be a power of 2 for sobol (Saltelli's design needs it), got {n}")
     if "reps" not in data:
         raise ConfigError("reps is missing: repetitions per design point (averaged; >= 2 to "
                           "measure the noise between repetitions)")
-    reps = _int(data["reps"], "reps", 1)
-    seed = _int(data.get("seed", 1), "seed", 0)
-    sample_seed = _int(data.get("sample_seed", 0), "sample_seed", 0)
-    block = _int(data.get("block", DEFAULT_BLOCK), "block", 1)
+    reps = as_int(data["reps"], "reps", 1)
+    seed = as_int(data.get("seed", 1), "seed", 0)
+    sample_seed = as_int(data.get("sample_seed", 0), "sample_seed", 0)
+    block = as_int(data.get("block", DEFAULT_BLOCK), "block", 1)
     engine = data.get("engine", "fast")
     if engine not in ENGINES:
         raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
@@ -161,11 +150,11 @@ def _parse(data: dict, text: str, source: str, dry_run: bool = False) -> Sensiti
         raise ConfigError("second_order applies to method sobol only")
     if "levels" in data and method != "morris":
         raise ConfigError("levels applies to method morris only")
-    levels = _int(data.get("levels", 4), "levels", 2)
+    levels = as_int(data.get("levels", 4), "levels", 2)
     if levels % 2:
         raise ConfigError(f"levels must be even (Morris steps of levels / (2 (levels - 1)) "
                           f"need it), got {levels}")
-    bootstrap = _int(data.get("bootstrap", 1000), "bootstrap", 10)
+    bootstrap = as_int(data.get("bootstrap", 1000), "bootstrap", 10)
     conf_level = data.get("conf_level", 0.95)
     if (isinstance(conf_level, bool) or not isinstance(conf_level, (int, float))
             or not 0 < conf_level < 1):
@@ -176,7 +165,7 @@ def _parse(data: dict, text: str, source: str, dry_run: bool = False) -> Sensiti
     if max_ticks is not None:
         if "max_ticks" in base:
             raise ConfigError("max_ticks is given both at the top level and in [base]; keep one")
-        max_ticks = _int(max_ticks, "max_ticks", 1)
+        max_ticks = as_int(max_ticks, "max_ticks", 1)
     fixed = base | ({"max_ticks": max_ticks} if max_ticks is not None else {})
     try:
         make_params(fixed)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import read_toml_file
+from ..errors import as_int, read_toml_file
 from ..params import PARAMETERS, ConfigError, Params, make_params, unknown_key_error
 from ..result import TABLES
 from .design import SAMPLE_METHODS, SampleDesign, check_disjoint, is_power_of_two
@@ -161,7 +161,7 @@ class SweepSpec:
     def with_block(self, block: int | None) -> "SweepSpec":
         if block is None:
             return self
-        return dataclasses.replace(self, block=_int(block, "block", 1))
+        return dataclasses.replace(self, block=as_int(block, "block", 1))
 
     def identity(self) -> dict:
         """What determines the results: two specs with the same identity produce the
@@ -217,9 +217,9 @@ def _parse(data: dict, source: str, dry_run: bool = False) -> SweepSpec:
     if not isinstance(description, str):
         raise ConfigError(f"description must be a string, got {description!r}")
     base = _param_table(data.get("base", {}), "base")
-    reps = _int(data.get("reps", 1), "reps", 1)
-    seed = _int(data.get("seed", DEFAULT_SEED), "seed", 0)
-    block = _int(data.get("block", DEFAULT_BLOCK), "block", 1)
+    reps = as_int(data.get("reps", 1), "reps", 1)
+    seed = as_int(data.get("seed", DEFAULT_SEED), "seed", 0)
+    block = as_int(data.get("block", DEFAULT_BLOCK), "block", 1)
     record = _record(data.get("record", ["timeseries"]))
     engine = data.get("engine", "fast")
     if engine not in ENGINES:
@@ -229,7 +229,7 @@ def _parse(data: dict, source: str, dry_run: bool = False) -> SweepSpec:
     if max_ticks is not None:
         if "max_ticks" in base:
             raise ConfigError("max_ticks is given both at the top level and in [base]; keep one")
-        max_ticks = _int(max_ticks, "max_ticks", 1)
+        max_ticks = as_int(max_ticks, "max_ticks", 1)
         fixed["max_ticks"] = max_ticks
     try:
         make_params(fixed)
@@ -385,10 +385,10 @@ def _sample(sample: Any) -> SampleDesign:
         raise ConfigError(f"sample.method must be one of {', '.join(SAMPLE_METHODS)}; got {method!r}")
     if "n" not in sample:
         raise ConfigError("sample.n is missing: how many points to draw")
-    n = _int(sample["n"], "sample.n", 1)
+    n = as_int(sample["n"], "sample.n", 1)
     if method == "sobol" and not is_power_of_two(n):
         raise ConfigError(f"sample.n must be a power of 2 for sobol (its balance needs it), got {n}")
-    seed = _int(sample.get("seed", 0), "sample.seed", 0)
+    seed = as_int(sample.get("seed", 0), "sample.seed", 0)
     ranges_in = sample.get("ranges")
     if not isinstance(ranges_in, dict) or not ranges_in:
         raise ConfigError("sample.ranges must be a non-empty table: parameter = [lo, hi]")
@@ -450,16 +450,6 @@ def _record(record: Any) -> tuple:
             raise ConfigError(f"record: unknown table {name!r}; valid: {', '.join(RECORDABLE)} "
                               f"(runs are always recorded)")
     return tuple(t for t in RECORDABLE if t in record)
-
-
-def _int(value: Any, name: str, lo: int) -> int:
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} must be an integer, got {value!r}")
-    if value < lo:
-        raise ConfigError(f"{name} must be >= {lo}, got {value}")
-    return value
 
 
 # --- formatting ------------------------------------------------------------------
