@@ -74,6 +74,7 @@ LOOPS = {
     "rules": "the proposed decision rules on top of DMMD: large code, often all off",
     "extensions": "the hazard-world and robots-at-risk extensions: likewise",
     "exploration": "the exploration phase and imperfect feedback (issue 22): likewise",
+    "composite": "composite options, multi-cue areas and paths (issue 23): likewise",
 }
 
 #: parameters that only select layers of other parameters' values (make_params): no

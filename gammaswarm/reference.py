@@ -45,7 +45,8 @@ from .result import REASON_CODE, RepRecord
 from .seeding import (BREAKDOWNS, DAMAGE, feedback_generator, rep_generator, risk_generator,
                       sense_generator, world_generators)
 
-__all__ = ["run_batch", "run_rep", "RefState", "credible_interval", "opinion_from_belief",
+__all__ = ["run_batch", "run_rep", "RefState", "credible_interval", "matched_gamma",
+           "matched_interval", "opinion_from_belief",
            "opinion_after_belief_change", "majority_vote", "visit_samples", "AreaBelief",
            "confidence_share", "info_gain_target", "wrong_probability", "skips_visit",
            "breakdown_ticks", "CONTROLLERS", "IMPLEMENTS", "REFUSES"]
@@ -92,6 +93,22 @@ def credible_interval(a: float, b: float, level: float) -> tuple[float, float]:
     lo = b / _gammaincinv(a, (1.0 + level) / 2.0)
     hi = b / _gammaincinv(a, (1.0 - level) / 2.0)
     return lo, hi
+
+
+def matched_gamma(a: list, b: list, weights: list) -> tuple[float, float]:
+    """(shape, rate) of the Gamma with the mean and variance of h = sum_j w_j lambda_j,
+    lambda_j ~ Gamma(a_j, rate b_j) (docs/model.md, "Composite options"):
+    m = sum w a/b, v = sum w^2 a/b^2, shape m^2/v, rate m/v."""
+    m = sum(w * aj / bj for w, aj, bj in zip(weights, a, b))
+    v = sum(w * w * aj / (bj * bj) for w, aj, bj in zip(weights, a, b))
+    return m * m / v, m / v
+
+
+def matched_interval(a: list, b: list, weights: list, level: float) -> tuple[float, float]:
+    """The credible interval of 1/h, h ~ the matched Gamma (matched_gamma): 1/h is
+    InvGamma(shape m^2/v, scale m/v)."""
+    shape, rate = matched_gamma(a, b, weights)
+    return credible_interval(shape, rate, level)
 
 
 def opinion_from_belief(a: list, b: list, level: float) -> int:

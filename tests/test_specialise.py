@@ -54,25 +54,25 @@ def test_loop_key_is_the_kernel_params_switches(over):
 
 def test_the_paper_algorithms_need_three_loops():
     keys = {alg: loop_key(make_params(algorithm=alg)) for alg in ALGORITHMS}
-    assert keys["dmmd"] == keys["dmmd_high_prior"] == (1, True, True, True)
-    assert keys["baseline"] == (0, True, True, True)
+    assert keys["dmmd"] == keys["dmmd_high_prior"] == (1, True, True, True, True)
+    assert keys["baseline"] == (0, True, True, True, True)
     for alg in ("dmmd_sharing", "dmmd_sharing_weighted", "dmmd_info_gain", "dmmd_skip"):
-        assert keys[alg] == (1, False, True, True), alg
+        assert keys[alg] == (1, False, True, True, True), alg
     # any extension switched on keeps its whole group a runtime value, whatever its value
-    assert loop_key(make_params(algorithm="dmmd", message_loss=0.1)) == (1, True, False, True)
-    assert loop_key(make_params(algorithm="dmmd", message_loss=0.7)) == (1, True, False, True)
+    assert loop_key(make_params(algorithm="dmmd", message_loss=0.1)) == (1, True, False, True, True)
+    assert loop_key(make_params(algorithm="dmmd", message_loss=0.7)) == (1, True, False, True, True)
     # a Weibull world is a value of the gap draw, not a switch: same loop as Poisson
-    assert loop_key(make_params(algorithm="dmmd", hazard="weibull", weibull_shape=0.5)) == (1, True, True, True)
+    assert loop_key(make_params(algorithm="dmmd", hazard="weibull", weibull_shape=0.5)) == (1, True, True, True, True)
     # exploration and feedback: one group (issue 22), any of its switches, any value
-    assert keys["dmmd_explore"] == (1, True, True, False)
+    assert keys["dmmd_explore"] == (1, True, True, False, True)
     for over in (dict(feedback_prob=0.5), dict(feedback_delay=10), dict(feedback_delay=10**6)):
-        assert loop_key(make_params(algorithm="dmmd", **over)) == (1, True, True, False), over
-    assert loop_key(make_params(algorithm="baseline", feedback_prob=0.9)) == (0, True, True, False)
+        assert loop_key(make_params(algorithm="dmmd", **over)) == (1, True, True, False, True), over
+    assert loop_key(make_params(algorithm="baseline", feedback_prob=0.9)) == (0, True, True, False, True)
 
 
 def test_folded_constants_are_the_off_values():
-    assert folded((1, False, False, False)) == {"controller": 1}
-    f = folded((0, True, True, True))
+    assert folded((1, False, False, False, False)) == {"controller": 1}
+    f = folded((0, True, True, True, True))
     assert f["controller"] == 0 and f["sharing"] is False and f["detect_prob"] == 1.0
     assert f["explore_visits"] == 0 and f["feedback"] is False and f["feedback_delay"] == 0
     assert set(f) == {"controller"} | {n for fields in GROUPS.values() for n, _ in fields}
@@ -81,12 +81,12 @@ def test_folded_constants_are_the_off_values():
 def test_a_key_that_folds_other_values_is_refused():
     kp = layout.kernel_params(make_params(algorithm="dmmd", message_loss=0.3), rec_samples=False)
     with pytest.raises(ValueError, match="message_loss"):
-        kernel.loop_for(kp, (1, True, True, True))
+        kernel.loop_for(kp, (1, True, True, True, True))
     with pytest.raises(ValueError, match="controller"):
-        kernel.loop_for(kp, (0, False, False, False))
+        kernel.loop_for(kp, (0, False, False, False, False))
     kp = layout.kernel_params(make_params(algorithm="dmmd", feedback_delay=5), rec_samples=False)
     with pytest.raises(ValueError, match="feedback_delay"):
-        kernel.loop_for(kp, (1, True, True, True))
+        kernel.loop_for(kp, (1, True, True, True, True))
 
 
 # ----- the folding pass on a toy loop ---------------------------------------------------
@@ -247,7 +247,7 @@ def test_loop_switches_are_declared_on_the_parameters_and_off_by_default():
             assert meta["off"] == PARAMETERS[name].default, name
     assert list(GROUPS) == [k for k in LOOPS if k != "controller"]
     assert set(loops) <= set(_LOOP_FIELDS)
-    assert loop_key(make_params({})) == (1, True, True, True)
+    assert loop_key(make_params({})) == (1, True, True, True, True)
     # each switch's off value has the type of the value it is compared with in the loop
     kp = layout.kernel_params(make_params({}), rec_samples=False)
     for fields in GROUPS.values():
