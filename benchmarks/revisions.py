@@ -53,6 +53,10 @@ EXTENSION_CASES = [
     ("dmmd explore 2", _PAPER | {"algorithm": "dmmd", "explore_visits": 2}),
     ("dmmd feedback_prob 0.5", _PAPER | {"algorithm": "dmmd", "feedback_prob": 0.5}),
     ("dmmd feedback_delay 1e5", _PAPER | {"algorithm": "dmmd", "feedback_delay": 100_000}),
+    # multi-cue areas (issue 23: within 2x of dmmd): two cues of weights 1 and 2, the easy
+    # environment's weighted hazards (benchmarks/cues_speed.py)
+    ("dmmd two cues", {"termination": "none", "algorithm": "dmmd", "cue_weights": [1, 2],
+                       "cue_rates": [[2.5e-5, 1.25e-5], [5e-5, 2.5e-5]]}),
 ]
 
 _SCRIPT = textwrap.dedent("""

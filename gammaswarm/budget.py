@@ -55,7 +55,7 @@ def work_steps(p) -> dict[str, float]:
     events = 0.0
     for j, rates in enumerate(segments):
         length = (starts[j + 1] if j + 1 < len(starts) else T) - starts[j]
-        events += sum(rates) * length + excess * len(rates)
+        events += sum(rates) * length + excess * len(rates) * p.n_cues  # a process per cue
     top = max(max(rates) for rates in segments)
     robots = float(p.n_robots)
     return {"hazard events": events,
@@ -91,7 +91,7 @@ def check_work(p) -> None:
         return
     kind = max(steps, key=steps.get)
     why = f"{kind} ~{steps[kind]:.2g}"
-    if kind == "hazard events" and p.hazard == "weibull" and renewal_excess(p.weibull_shape) * p.n_areas > steps[kind] / 2:
+    if kind == "hazard events" and p.hazard == "weibull" and renewal_excess(p.weibull_shape) * p.n_areas * p.n_cues > steps[kind] / 2:
         why += f", mostly the bursts of weibull_shape={p.weibull_shape:g}"
     else:
         why += f", from {_CAUSE[kind]}"

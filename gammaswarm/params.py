@@ -62,8 +62,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 #: parsing, ``--help``, design grids and the Parquet columns (gammaswarm/result.py):
 #: ``scalar`` one value; ``per_area`` a list with one number per area (a JSON column plus
 #: ``<column>_<k>`` columns); ``schedule`` a list of rows ``[tick, value_0 .. value_{K-1}]``
-#: (a JSON column).
-SHAPES = ("scalar", "per_area", "schedule")
+#: (a JSON column); ``rows`` a list of equally long rows of numbers, one per area
+#: (``cue_rates``; a JSON column); ``list`` a list of numbers of any length (``cue_weights``;
+#: a JSON column).
+SHAPES = ("scalar", "per_area", "schedule", "rows", "list")
 
 #: the kinds of loop switch (``loop`` metadata; engine/specialise.py). The engine compiles
 #: one run loop per controller and per on/off state of each other group: a group whose
@@ -128,6 +130,12 @@ class Params:
                      "or fitted (docs/reproduction.md)", choices=tuple(PRESETS))
     rates: tuple = _p((1 / 20000, 1 / 10000), "hazard rate per tick of each area; argmin is correct",
                       shape="per_area", lo=0, lo_open=True, column="rate")
+    # --- multi-cue areas (docs/model.md, "Composite options: multi-cue areas") ------
+    cue_rates: tuple = _p((), "rows [rate_0, ..], one per area, of one hazard rate per cue (each cue its "
+                          "own process); replaces rates, which become each row's total; [] for none",
+                          shape="rows", loop="composite", off=())
+    cue_weights: tuple = _p((), "one weight > 0 per cue: an area's hazard is sum_c cue_weights[c] * rate_c, "
+                            "its argmin is correct; [] for all 1", shape="list", loop="composite", off=())
     n_robots: int = _p(50, "swarm size N", lo=1)
     # --- the hazard world (gammaswarm/engine/world.py) ---------------------------
     hazard: str = _p("poisson", "hazard process of each area: poisson, or weibull renewal gaps",
@@ -226,11 +234,36 @@ class Params:
         return len(self.rates)
 
     @property
+    def n_cues(self) -> int:
+        """Cues per area: the length of ``cue_rates``' rows (1 without cue_rates)."""
+        return len(self.cue_rates[0]) if self.cue_rates else 1
+
+    @property
+    def weights(self) -> tuple:
+        """``cue_weights``, or 1 for every cue."""
+        return tuple(self.cue_weights) if self.cue_weights else (1.0,) * self.n_cues
+
+    @property
+    def cues(self) -> bool:
+        """Multi-cue areas are on: more than one cue, or a weight other than 1 (one cue of
+        weight 1 is today's model, on today's code path)."""
+        return self.n_cues > 1 or any(w != 1.0 for w in self.weights)
+
+    @property
+    def hazards(self) -> tuple:
+        """Each area's hazard sum_c w_c rate_c at tick 0 (``rates`` themselves without cues)."""
+        if not self.cues:
+            return tuple(self.rates)
+        rows = self.cue_rates or tuple((r,) for r in self.rates)
+        return tuple(math.fsum(w * x for w, x in zip(self.weights, row)) for row in rows)
+
+    @property
     def correct_area(self) -> int:
         """Index of the unique safest area under ``rates`` (the rates at tick 0), or -1
-        when the lowest rate is tied. With ``rate_changes`` a run's answer is
-        :func:`correct_area_of` the rates in force at its end."""
-        return correct_area_of(self.rates)
+        when the lowest rate is tied; with cues, of the lowest weighted hazard
+        (``hazards``). With ``rate_changes`` a run's answer is :func:`correct_area_of` the
+        rates in force at its end."""
+        return correct_area_of(self.hazards)
 
     def rates_at(self, tick: int) -> tuple:
         """The rates in force at ``tick``: those of the last ``rate_changes`` row with a
@@ -247,8 +280,10 @@ class Params:
         for name, f in PARAMETERS.items():
             if f.metadata["shape"] == "per_area":
                 d[name] = list(d[name])
-            elif f.metadata["shape"] == "schedule":
+            elif f.metadata["shape"] in ("schedule", "rows"):
                 d[name] = [list(row) for row in d[name]]
+            elif f.metadata["shape"] == "list":
+                d[name] = list(d[name])
         return d
 
     def replace(self, **overrides: Any) -> "Params":
@@ -289,6 +324,10 @@ def _type_name(f: dataclasses.Field) -> str:
         return "list of floats, one per area"
     if shape == "schedule":
         return "list of [tick, rate_0, ..] rows"
+    if shape == "rows":
+        return "list of [rate_0, ..] rows, one per area"
+    if shape == "list":
+        return "list of floats"
     return {int: "int", float: "float", bool: "bool", str: "string"}.get(
         type(_DEFAULTS[f.name]), "value")
 
@@ -365,6 +404,28 @@ def _schedule(name: str, value: Any) -> tuple:
     return tuple(rows)
 
 
+def _positive(name: str, x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x) or not x > 0:
+        raise ConfigError(f"{name}: {what} must be finite numbers > 0, got {_show(x)}")
+    return float(x)
+
+
+def _rows(name: str, value: Any) -> tuple:
+    """``cue_rates``: [] (none), or at least two equally long, non-empty rows of rates > 0."""
+    rows = []
+    for row in _list(name, value, "a list of [rate_0, rate_1, ..] rows, one per area"):
+        row = _list(name, row, "a list of [rate_0, rate_1, ..] rows, one per area")
+        if not row:
+            raise ConfigError(f"{name}: every area needs at least one cue rate, got an empty row")
+        rows.append(tuple(_positive(name, x, "rates") for x in row))
+    if len(rows) == 1:
+        raise ConfigError(f"{name} needs at least two areas (rows), got 1")
+    if len({len(row) for row in rows}) > 1:
+        raise ConfigError(f"{name} is ragged: every area needs the same number of cues, got rows of "
+                          f"{', '.join(str(len(row)) for row in rows)} rates")
+    return tuple(rows)
+
+
 def _bounded(name: str, value: Any, meta: Mapping) -> Any:
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
@@ -383,6 +444,10 @@ def _coerce(name: str, value: Any) -> Any:
         return _per_area(name, value, meta)
     if meta["shape"] == "schedule":
         return _schedule(name, value)
+    if meta["shape"] == "rows":
+        return _rows(name, value)
+    if meta["shape"] == "list":
+        return tuple(_positive(name, x, "weights") for x in _list(name, value, "a list of numbers"))
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
@@ -436,6 +501,14 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
         if key not in PARAMETERS:
             raise unknown_key_error(key)
     values = {k: _coerce(k, v) for k, v in given.items()}
+    if values.get("cue_rates"):
+        # cue_rates replaces rates: rates are each area's unweighted total. Both given is an
+        # error, unless rates are exactly those totals (a runs row or Params.to_dict has both)
+        totals = tuple(math.fsum(row) for row in values["cue_rates"])
+        if "rates" in values and tuple(values["rates"]) != totals:
+            raise ConfigError("give rates or cue_rates, not both: cue_rates replaces rates (which "
+                              "become each area's total rate)")
+        values["rates"] = totals
     preset = values.get("preset", _DEFAULTS["preset"])
     algorithm = values.get("algorithm", _DEFAULTS["algorithm"])
     env = values.get("env")
@@ -460,9 +533,28 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     if p.base_events_lo > p.base_events_hi:
         raise ConfigError(f"base_events_lo ({p.base_events_lo}) must not exceed base_events_hi "
                           f"({p.base_events_hi})")
+    _check_cues(p)
     _check_world(p)
     _check_rules(p)
     return p
+
+
+def _check_cues(p: Params) -> None:
+    """Multi-cue areas: weights one per cue, and the combinations refused with cues
+    (docs/model.md, "Composite options: multi-cue areas")."""
+    if p.cue_weights and len(p.cue_weights) != p.n_cues:
+        raise ConfigError(f"cue_weights has {len(p.cue_weights)} weights; give one per cue "
+                          f"({p.n_cues}{' in each row of cue_rates' if p.cue_rates else ': no cue_rates'})")
+    if not p.cues:
+        return
+    refused = [(p.rate_changes, "rate_changes"), (p.detect_prob < 1.0, "detect_prob < 1"),
+               (p.false_alarm_rate > 0, "false_alarm_rate > 0"), (p.feedback_prob < 1.0, "feedback_prob < 1"),
+               (p.feedback_delay > 0, "feedback_delay > 0"), (p.target_rule == "info_gain", "target_rule = info_gain"),
+               (p.skip_margin > 0, "skip_margin > 0")]
+    for on, what in refused:
+        if on:
+            raise ConfigError(f"{what} is not supported with multi-cue areas (cue_rates with more "
+                              f"than one cue, or cue_weights other than 1)")
 
 
 def _check_world(p: Params) -> None:

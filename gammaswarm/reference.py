@@ -64,7 +64,7 @@ IMPLEMENTS = frozenset({
     "share_weight", "damage_prob", "failure_rate", "share_rule", "target_rule", "skip_margin",
     "base_t_obs", "base_timer", "base_balance", "base_min_visits", "base_window", "base_events_lo",
     "base_events_hi", "base_rule", "termination", "max_ticks", "record_every",
-    "explore_visits", "feedback_prob", "feedback_delay",
+    "explore_visits", "feedback_prob", "feedback_delay", "cue_rates", "cue_weights",
 })
 REFUSES: frozenset = frozenset()
 NESTING, LEAVING, MEASURING, RETURNING, LOST = 0, 1, 2, 3, 4
@@ -344,7 +344,8 @@ class World:
         self.gens = gens
         self.weibull = p.hazard == "weibull"
         self.beta = p.weibull_shape
-        self.rates = list(p.rates)
+        # with cues (cue_rates), one process per (area k, cue c), at k * n_cues + c
+        self.rates = [x for row in p.cue_rates for x in row] if p.cues and p.cue_rates else list(p.rates)
         self.changes = {row[0]: list(row[1:]) for row in p.rate_changes}
         self.nxt = [self.gap(k) for k in range(len(gens))]
 
@@ -356,7 +357,8 @@ class World:
         return float(self.gens[k].exponential(1.0 / rate))
 
     def events(self, t: int) -> list:
-        """Number of events of tick ``t`` in each area. Call for t = 0, 1, 2, ... in order."""
+        """Number of events of tick ``t`` in each area (with cues: each (area, cue), in the
+        order k * n_cues + c). Call for t = 0, 1, 2, ... in order."""
         if t in self.changes:
             self.rates = self.changes[t]
             self.nxt = [t + self.gap(k) for k in range(len(self.gens))]
@@ -404,7 +406,7 @@ class Senses:
 class Robot:
     __slots__ = ("idx", "state", "start", "end", "target", "t_obs", "opinion", "bcast", "heard",
                  "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits",
-                 "from_vote", "lost", "explore_start", "known", "fb_lost", "pending")
+                 "from_vote", "lost", "explore_start", "known", "fb_lost", "pending", "cue_events")
 
     def __init__(self, idx: int, K: int, p: Params, first_stay: int, baseline: bool):
         self.idx = idx
@@ -420,6 +422,7 @@ class Robot:
         self.events = [0] * K           # own events (= samples) per area, whole run
         self.visits = [0] * K           # own completed visits per area
         self.visit_events = []          # (tick, count) seen during the current visit
+        self.cue_events = [[] for _ in range(p.n_cues)]  # with cues: the same, per cue
         self.lost = -1                  # tick it was destroyed, -1 while it lives
         self.explore_start = None       # s_i of explore_visits, drawn at its first departure
         self.known = [0] * K            # samples of the measurements applied (warm-up, skip)
@@ -432,7 +435,9 @@ class Robot:
             self.last_visits = deque(maxlen=p.base_window)          # n of last visits, any area
             self.area_visits = [deque(maxlen=p.base_window) for _ in range(K)]  # (n, t_obs)
         else:
-            self.belief = [AreaBelief(p.prior_a, p.prior_b, p.ci_window, p.forget) for _ in range(K)]
+            # one belief per area, or with cues per (area k, cue c), at k * n_cues + c
+            units = K * p.n_cues if p.cues else K
+            self.belief = [AreaBelief(p.prior_a, p.prior_b, p.ci_window, p.forget) for _ in range(units)]
             self.T = None
             self.last_visits = None
             self.area_visits = None
@@ -486,6 +491,8 @@ class RefState:
     s_tick: list = field(default_factory=list)
     s_x: list = field(default_factory=list)
     s_fa: list = field(default_factory=list)
+    s_cue: list = field(default_factory=list)     # with cues: each sample's cue
+    e_cue: list = field(default_factory=list)     # with cues: each event's cue
     e_tick: list = field(default_factory=list)    # the events table
     e_area: list = field(default_factory=list)
     e_watch: list = field(default_factory=list)
@@ -567,10 +574,14 @@ def recompute_opinion(s: RefState, r: Robot) -> None:
     """After a belief change: the separation test decides, except that under
     adopt_rule = sticky an opinion adopted from a vote is kept while the intervals
     do not separate."""
-    a, b = r.ab()
+    if s.p.cues:
+        los, his = intervals(s, r, s.p.separation_level)
+        separated = opinion_from_intervals(los, his)
+    else:
+        a, b = r.ab()
+        separated = opinion_from_belief(a, b, s.p.separation_level)
     op, r.from_vote = opinion_after_belief_change(
-        r.opinion, r.from_vote, opinion_from_belief(a, b, s.p.separation_level),
-        s.p.adopt_rule == "sticky")
+        r.opinion, r.from_vote, separated, s.p.adopt_rule == "sticky")
     set_opinion(s, r, op)
 
 
@@ -581,13 +592,34 @@ def put(s: RefState, r: Robot, state: int, t: int, duration: int) -> None:
     s.schedule.setdefault(r.end, []).append(r)
 
 
-def intervals(s: RefState, r: Robot) -> tuple[list, list]:
+def intervals(s: RefState, r: Robot, level: float | None = None, weights: list | None = None) -> tuple[list, list]:
+    """Every area's interval at ``level`` (default ci_level); with cues, the moment-matched
+    interval of its cues' beliefs with ``weights`` (default cue_weights)."""
+    level = s.p.ci_level if level is None else level
     los, his = [], []
+    if s.p.cues:
+        C = s.p.n_cues
+        w = (list(s.p.cue_weights) or [1.0] * C) if weights is None else weights
+        for k in range(s.K):
+            cue = r.belief[k * C:(k + 1) * C]
+            lo, hi = matched_interval([bl.a for bl in cue], [bl.b for bl in cue], w, level)
+            los.append(lo)
+            his.append(hi)
+        return los, his
     for bl in r.belief:
-        lo, hi = credible_interval(bl.a, bl.b, s.p.ci_level)
+        lo, hi = credible_interval(bl.a, bl.b, level)
         los.append(lo)
         his.append(hi)
     return los, his
+
+
+def opinion_from_intervals(los: list, his: list) -> int:
+    """The area whose lo exceeds every other area's hi; UNDECIDED if none."""
+    K = len(los)
+    for k in range(K):
+        if all(los[k] > his[j] for j in range(K) if j != k):
+            return k
+    return UNDECIDED
 
 
 def dissemination_time(s: RefState, r: Robot) -> int:
@@ -678,6 +710,9 @@ def end_visit(s: RefState, r: Robot, t: int) -> None:
     """The visit counts; its measurement is lost (feedback_prob), queued until
     t + feedback_delay, or (delay 0) applied now."""
     k = r.target
+    if s.p.cues:
+        cue_end_visit(s, r, t)
+        return
     smp = visit_samples(r.start, r.visit_events)
     r.visits[k] += 1
     if s.visit_log is not None:
@@ -691,6 +726,39 @@ def end_visit(s: RefState, r: Robot, t: int) -> None:
         apply_measurement(s, r, k, xs, len(smp), r.t_obs)
     r.visit_events = []
     put(s, r, RETURNING, t, s.p.travel_ticks)
+
+
+def cue_end_visit(s: RefState, r: Robot, t: int) -> None:
+    """With cues (feedback is refused then): the visit counts, and each cue's samples
+    (from arrival to the cue's first event, then its gaps) enter that cue's belief
+    (exposure: (n_c, t_obs) per cue); the baseline gets the events of every cue and their
+    weighted sum sum_c w_c n_c."""
+    p, k, C = s.p, r.target, s.p.n_cues
+    per_cue = [visit_samples(r.start, ev) for ev in r.cue_events]
+    n = sum(len(smp) for smp in per_cue)
+    r.visits[k] += 1
+    if s.visit_log is not None:
+        s.visit_log.append((r.idx, k, r.start, r.t_obs, n))
+    r.known[k] += n
+    if s.baseline:
+        w = list(p.cue_weights) or [1.0] * C
+        baseline_update(s, r, k, n, r.t_obs, math.fsum(wc * len(smp) for wc, smp in zip(w, per_cue)))
+    else:
+        changed = False
+        for c, smp in enumerate(per_cue):
+            bl = r.belief[k * C + c]
+            if p.estimator == "interarrival":
+                for x, _, _ in smp:
+                    bl.add_interarrival(float(x))
+                changed |= bool(smp)
+            else:
+                bl.add_exposure(len(smp), r.t_obs)
+                changed = True
+        if changed:
+            recompute_opinion(s, r)
+    r.visit_events = []
+    r.cue_events = [[] for _ in range(C)]
+    put(s, r, RETURNING, t, p.travel_ticks)
 
 
 def apply_measurement(s: RefState, r: Robot, k: int, xs: list, n: int, t_obs: int) -> None:
@@ -711,9 +779,10 @@ def deliver_due(s: RefState, r: Robot, t: int) -> None:
         apply_measurement(s, r, k, xs, n, t_obs)
 
 
-def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int) -> None:
+def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int, wn: float | None = None) -> None:
     """The baseline's timer adapts to the visit's n events; with enough visits and the
-    last visits' events within lo..hi, the opinion is the area of the lowest rate."""
+    last visits' events within lo..hi, the opinion is the area of the lowest rate (with
+    cues: of the weighted events ``wn`` = sum_c w_c n_c per tick)."""
     p, K = s.p, s.K
     j = k if p.base_timer == "per_area" else 0
     if n > 1:
@@ -723,7 +792,7 @@ def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int) -> None:
     else:
         r.T[j] = 1.05 * r.T[j]
     r.last_visits.append(n)
-    r.area_visits[k].append((n, t_obs))
+    r.area_visits[k].append((n, t_obs, float(n) if wn is None else wn))
     if p.base_rule == "per_area":   # each area's own last visits hold lo..hi events
         in_range = all(p.base_events_lo <= sum(v[0] for v in r.area_visits[jj])
                        <= p.base_events_hi for jj in range(K))
@@ -735,6 +804,8 @@ def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int) -> None:
             ev = sum(v[0] for v in r.area_visits[j])
             ticks = sum(v[1] for v in r.area_visits[j])
             rate = ev / ticks
+            if p.cues:   # weighted counts per tick
+                rate = math.fsum(v[2] for v in r.area_visits[j]) / ticks
             if rate < best_rate:
                 best, best_rate = j, rate
         set_opinion(s, r, best)
@@ -761,11 +832,15 @@ def enter_area(s: RefState, r: Robot, t: int) -> None:
     if s.baseline:
         t_obs = max(1, math.ceil(r.T[r.target if p.base_timer == "per_area" else 0]))
     else:
-        bl = r.belief[r.target]
-        _, hi = credible_interval(bl.a, bl.b, p.ci_level)
+        if p.cues:   # the interval computed with every weight 1
+            hi = intervals(s, r, weights=[1.0] * p.n_cues)[1][r.target]
+        else:
+            bl = r.belief[r.target]
+            _, hi = credible_interval(bl.a, bl.b, p.ci_level)
         t_obs = max(1, math.ceil(p.obs_factor * hi))
     r.t_obs = t_obs
     r.visit_events = []
+    r.cue_events = [[] for _ in range(p.n_cues)]
     # feedback_prob: whether this visit's measurement will reach the robot
     r.fb_lost = p.feedback_prob < 1.0 and s.fb_rng.random() >= p.feedback_prob
     s.sum_t_obs += t_obs
@@ -796,16 +871,17 @@ def enter_nest(s: RefState, r: Robot, t: int) -> None:
 def share(s: RefState, r: Robot, t: int) -> None:
     """dmmd_sharing: the arriving robot moves towards the beliefs of the robots already
     nesting before tick t and still nesting now (share_rule mean or confidence)."""
-    p, K, bots = s.p, s.K, s.bots
+    p, bots = s.p, s.bots
     others = [j for j in sorted(s.nesting) if bots[j].start < t]
     if p.message_loss > 0.0:
         others = [j for j in others if s.rnd.uniform() >= p.message_loss]
     if not others:
         return
     w_share = p.share_weight
+    U = len(r.belief)  # areas, or (area, cue) units with cues
     if p.share_rule == "confidence":
         any_change = False
-        for k in range(K):
+        for k in range(U):
             bl = r.belief[k]
             bl.a, bl.b, ch = confidence_share(
                 bl.a, bl.b, [(bots[j].belief[k].a, bots[j].belief[k].b) for j in others],
@@ -815,7 +891,7 @@ def share(s: RefState, r: Robot, t: int) -> None:
             recompute_opinion(s, r)
         return
     m = len(others)
-    for k in range(K):
+    for k in range(U):
         abar = sum(bots[j].belief[k].a for j in others) / m
         bbar = sum(bots[j].belief[k].b for j in others) / m
         bl = r.belief[k]
@@ -826,13 +902,20 @@ def share(s: RefState, r: Robot, t: int) -> None:
 
 # --- step 5: hazard events; perceived events are booked when they happen -------------
 
-def book(s: RefState, r: Robot, k: int, t: int, c: int) -> None:
+def book(s: RefState, r: Robot, k: int, t: int, c: int, cue: int | None = None) -> None:
     """Robot r, measuring area k, perceives c events at tick t: c samples, the first
     x = t - (its previous perceived event, or its arrival), the others x = 0."""
     if not c:
         return
     prev = r.visit_events[-1][0] if r.visit_events else r.start
     first = not r.visit_events
+    if cue is not None:  # with cues: x runs from the cue's own previous event, or arrival
+        ev = r.cue_events[cue]
+        prev = ev[-1][0] if ev else r.start
+        first = not ev
+        ev.append((t, c))
+        if s.samples:
+            s.s_cue.extend([cue] * c)
     r.visit_events.append((t, c))
     r.events[k] += c
     s.tot_events += c
@@ -849,6 +932,9 @@ def hazards(s: RefState, t: int) -> None:
     """Tick t's real events, each in turn to every robot measuring its area (perceived
     or not; damage on its own draw), then the survivors' false alarms."""
     ev = s.world.events(t)
+    if s.p.cues:
+        cue_hazards(s, t, ev)
+        return
     for k in range(s.K):
         if ev[k] == 0 and s.senses.fa_rate == 0.0:
             continue
@@ -871,6 +957,33 @@ def hazards(s: RefState, t: int) -> None:
         if s.senses.fa_rate > 0.0:        # then this tick's false alarms of the survivors
             for r in watchers:
                 book(s, r, k, t, s.senses.false_alarms())
+
+
+def cue_hazards(s: RefState, t: int, ev: list) -> None:
+    """With cues: tick t's real events of every (area k, cue c), in the order k * C + c,
+    each in turn to every robot measuring area k, as a sample of cue c (detect_prob and
+    false alarms are refused with cues)."""
+    C = s.p.n_cues
+    for u, n in enumerate(ev):
+        if n == 0:
+            continue
+        k, c = divmod(u, C)
+        watchers = [r for r in s.bots if r.state == MEASURING and r.target == k]
+        for _ in range(n):
+            if s.events:
+                s.e_tick.append(t)
+                s.e_area.append(k)
+                s.e_cue.append(c)
+                s.e_watch.append(len(watchers))
+            hit = []
+            for r in watchers:
+                s.tot_exposed += 1
+                book(s, r, k, t, 1, cue=c)
+                if s.damage_rng is not None and s.damage_rng.random() < s.p.damage_prob:
+                    hit.append(r)
+            for r in hit:
+                destroy(s, r, t)
+                watchers.remove(r)
 
 
 # --- the tick ------------------------------------------------------------------------
@@ -993,17 +1106,22 @@ def record(s: RefState, robots: bool) -> RepRecord:
             "x": np.asarray(s.s_x, dtype=np.float64),
             "from_arrival": np.asarray(s.s_fa, dtype=bool),
         }
+        if s.p.cues and s.p.n_cues > 1:
+            rec.samples["cue"] = np.asarray(s.s_cue, dtype=np.int64)
     if s.events:
         rec.events = {"tick": np.asarray(s.e_tick, dtype=np.int64),
                       "area": np.asarray(s.e_area, dtype=np.int64),
                       "watchers": np.asarray(s.e_watch, dtype=np.int64)}
+        if s.p.cues and s.p.n_cues > 1:
+            rec.events["cue"] = np.asarray(s.e_cue, dtype=np.int64)
     if robots:
         if s.baseline:
-            a = np.full((N, K), np.nan)
-            b = np.full((N, K), np.nan)
+            U = K * s.p.n_cues if s.p.cues else K
+            a = np.full((N, U), np.nan)
+            b = np.full((N, U), np.nan)
         else:
-            a = np.asarray([[bl.a for bl in r.belief] for r in bots], dtype=np.float64).reshape(N, K)
-            b = np.asarray([[bl.b for bl in r.belief] for r in bots], dtype=np.float64).reshape(N, K)
+            a = np.asarray([[bl.a for bl in r.belief] for r in bots], dtype=np.float64).reshape(N, -1)
+            b = np.asarray([[bl.b for bl in r.belief] for r in bots], dtype=np.float64).reshape(N, -1)
         rec.robots = {
             "opinion": np.asarray([r.opinion for r in bots], dtype=np.int64),
             "a": a,
@@ -1024,7 +1142,8 @@ def run_batch(params: Params, *, reps: int, seed: int, point: int, first_rep: in
     and damage from its risk stream ``seeding.risk_generator(seed, r, ...)``, feedback_prob's
     draws from ``seeding.feedback_generator(seed, r)``."""
     return [run_rep(params, rep_generator(seed, point, r),
-                    world=World(params, world_generators(seed, r, params.n_areas)),
+                    world=World(params, world_generators(seed, r, params.n_areas,
+                                                         params.n_cues if params.cues else 1)),
                     senses=Senses(params, sense_generator(seed, point, r)),
                     samples=samples, robots=robots, events=events,
                     risk=(risk_generator(seed, r, BREAKDOWNS), risk_generator(seed, r, DAMAGE)),

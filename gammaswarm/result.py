@@ -84,7 +84,7 @@ def param_columns(params: Params) -> dict:
             cols[name] = json.dumps(list(value))
             for k, x in enumerate(value):
                 cols[f"{meta['column'] or name}_{k}"] = x
-        elif meta["shape"] == "schedule":
+        elif meta["shape"] in ("schedule", "rows", "list"):
             cols[name] = json.dumps(value)
         else:
             cols[name] = value
@@ -109,7 +109,8 @@ def _computed_columns(params: Params, r: RepRecord) -> dict:
     reason = REASONS[r.reason]
     # the answer is the safest area under the rates in force at the run's end
     last = last_simulated_tick(params, int(r.end_tick), reason)
-    correct = correct_area_of(params.rates_at(last))
+    # (with cues: of the weighted hazards, params.hazards; rate_changes are refused with cues)
+    correct = correct_area_of(params.rates_at(last)) if params.rate_changes else params.correct_area
     N = params.n_robots - r.n_lost  # fractions are of the survivors (none: NaN)
     nan = float("nan")
     return {
@@ -180,14 +181,18 @@ def _timeseries_table(params: Params, point: int, first_rep: int, recs: list[Rep
 
 
 def _samples_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    # with cues (cue_rates) a "cue" column after "area"
+    cue = bool(recs) and "cue" in recs[0].samples
     columns = {name: ([r.samples[name] for r in recs], dtype) for name, dtype in (
-        ("robot", np.int64), ("area", np.int64), ("tick", np.int64), ("x", np.float64),
-        ("from_arrival", bool))}
+        ("robot", np.int64), ("area", np.int64)) + ((("cue", np.int64),) if cue else ()) + (
+        ("tick", np.int64), ("x", np.float64), ("from_arrival", bool))}
     return _stack(point, first_rep, [len(r.samples["tick"]) for r in recs], columns)
 
 
 def _events_table(point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    columns = {name: ([r.events[name] for r in recs], np.int64) for name in ("tick", "area", "watchers")}
+    cue = bool(recs) and "cue" in recs[0].events  # with cues (cue_rates): the event's cue
+    columns = {name: ([r.events[name] for r in recs], np.int64)
+               for name in ("tick", "area") + (("cue",) if cue else ()) + ("watchers",)}
     df = _stack(point, first_rep, [len(r.events["tick"]) for r in recs], columns)
     df.insert(3, "seed", np.full(len(df), seed, dtype=np.int64))
     return df
@@ -205,10 +210,15 @@ def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepReco
     K, N = params.n_areas, params.n_robots
     columns = {"robot": ([np.arange(N)] * len(recs), np.int64),
                "opinion": ([r.robots["opinion"] for r in recs], np.int64)}
+    C = params.n_cues if params.cues else 1
     for name, dtype in (("a", np.float64), ("b", np.float64), ("events", np.int64), ("visits", np.int64)):
-        arrs = [np.asarray(r.robots[name]).reshape(N, K) for r in recs]
+        # with cues the belief is per (area, cue): a_<k>_<c>, b_<k>_<c>
+        per = C if name in ("a", "b") else 1
+        arrs = [np.asarray(r.robots[name]).reshape(N, K * per) for r in recs]
         for k in range(K):
-            columns[f"{name}_{k}"] = ([a[:, k] for a in arrs], dtype)
+            for c in range(per):
+                col = f"{name}_{k}" if per == 1 else f"{name}_{k}_{c}"
+                columns[col] = ([a[:, k * per + c] for a in arrs], dtype)
     df = _stack(point, first_rep, [N] * len(recs), columns)
     lost = np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
                            for r in recs]) if recs else np.zeros(0, np.int64)

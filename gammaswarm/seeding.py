@@ -139,19 +139,28 @@ WORLD_TAG = 0x776F726C64   # "world"
 SENSE_TAG = 0x73656E7365   # "sense": detection misses and false alarms of the robots
 
 
-def world_seed_sequence(seed: int, rep: int, area: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence(int(seed), spawn_key=(WORLD_TAG, int(rep), int(area)))
+def world_seed_sequence(seed: int, rep: int, area: int, cue: int | None = None) -> np.random.SeedSequence:
+    """Area ``area``'s hazard stream; with several cues per area (``cue_rates``), the
+    stream of cue ``cue`` of that area, keyed (WORLD_TAG, rep, area, cue)."""
+    key = (WORLD_TAG, int(rep), int(area)) + (() if cue is None else (int(cue),))
+    return np.random.SeedSequence(int(seed), spawn_key=key)
 
 
 def sense_seed_sequence(seed: int, point: int, rep: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed), spawn_key=(int(point), int(rep), SENSE_TAG))
 
 
-def world_states(seed: int, first_rep: int, reps: int, n_areas: int) -> np.ndarray:
-    """xoshiro256** states of every area's hazard stream, shape [reps, K, 4] uint64."""
-    rep = np.repeat(first_rep + np.arange(reps), n_areas)
-    area = np.tile(np.arange(n_areas), reps)
-    return _run_states([seed], WORLD_TAG, rep, area).reshape(reps, n_areas, 4)
+def world_states(seed: int, first_rep: int, reps: int, n_areas: int, n_cues: int = 1) -> np.ndarray:
+    """xoshiro256** states of every area's hazard stream, shape [reps, K, 4] uint64; with
+    ``n_cues`` > 1, of every (area, cue) process, unit k * n_cues + c: [reps, K * n_cues, 4]."""
+    if n_cues == 1:
+        rep = np.repeat(first_rep + np.arange(reps), n_areas)
+        area = np.tile(np.arange(n_areas), reps)
+        return _run_states([seed], WORLD_TAG, rep, area).reshape(reps, n_areas, 4)
+    U = n_areas * n_cues
+    rep = np.repeat(first_rep + np.arange(reps), U)
+    unit = np.tile(np.arange(U), reps)
+    return _run_states([seed], WORLD_TAG, rep, unit // n_cues, unit % n_cues).reshape(reps, U, 4)
 
 
 def sense_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray:
@@ -159,9 +168,13 @@ def sense_states(seed: int, point: int, first_rep: int, reps: int) -> np.ndarray
     return _run_states([seed], point, first_rep + np.arange(reps), SENSE_TAG)
 
 
-def world_generators(seed: int, rep: int, n_areas: int) -> list:
-    """One NumPy Generator per area's hazard stream (used by the reference twin)."""
-    return [np.random.default_rng(world_seed_sequence(seed, rep, k)) for k in range(n_areas)]
+def world_generators(seed: int, rep: int, n_areas: int, n_cues: int = 1) -> list:
+    """One NumPy Generator per area's hazard stream (used by the reference twin); with
+    ``n_cues`` > 1 one per (area, cue), in the order k * n_cues + c."""
+    if n_cues == 1:
+        return [np.random.default_rng(world_seed_sequence(seed, rep, k)) for k in range(n_areas)]
+    return [np.random.default_rng(world_seed_sequence(seed, rep, k, c))
+            for k in range(n_areas) for c in range(n_cues)]
 
 
 def sense_generator(seed: int, point: int, rep: int) -> np.random.Generator:

@@ -49,6 +49,9 @@ def _s(**kw) -> dict:
 
 _EASY = dict(rates=EASY, ci_window=30, max_ticks=60_000)
 _DIFF = dict(rates=DIFFICULT, ci_window=200, max_ticks=200_000)
+_EASY_CUES = dict(ci_window=30, max_ticks=60_000)   # _EASY without rates: cue_rates replace them
+AGREE_CUES = [[1 / 50, 1 / 100], [1 / 25, 1 / 50]]
+CONFLICT_CUES = [[1 / 25, 1 / 100], [1 / 100, 1 / 25]]
 _HP = dict(prior_b=200.0)          # dmmd_high_prior: 20 x the prior, as in the paper
 _BASE = dict(base_t_obs=5.0)       # baseline: initial timer, 1/10 of the safe mean gap
 
@@ -154,6 +157,15 @@ SCENARIOS: dict[str, dict] = {
     # visit cycle (~400 ticks here) or several later, on both controllers, with sharing,
     # 3 areas, vote_adopt under both adopt_rules, the full posterior and the exposure
     # estimator, and with the exploration phase
+    # multi-cue areas (issue 23), two cues of weights 1 and 2: cues that agree (weighted
+    # hazards 0.04 and 0.08), cues that conflict (equal unweighted totals 0.05; cue 0 favours
+    # area 1, cue 1 area 0; weighted 0.06 and 0.09) with sharing, and the baseline's
+    # weighted counts on the conflicting cues
+    "cues_agree": _s(algorithm="dmmd", **(_EASY_CUES | dict(cue_rates=AGREE_CUES, cue_weights=[1, 2]))),
+    "cues_conflict_sharing": _s(algorithm="dmmd_sharing", **(_EASY_CUES | dict(cue_rates=CONFLICT_CUES,
+                                                                               cue_weights=[1, 2]))),
+    "cues_baseline": _s(algorithm="baseline", **(_EASY_CUES | dict(cue_rates=CONFLICT_CUES,
+                                                                   cue_weights=[1, 2])), **_BASE),
     "feedback_lost": _s(algorithm="dmmd", **(_EASY | dict(feedback_prob=0.6))),
     "feedback_delay": _s(algorithm="dmmd", **(_EASY | dict(feedback_delay=400))),
     # (delay 40: due at the end of a nest stay or of a skip about half the time)

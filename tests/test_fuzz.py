@@ -85,6 +85,24 @@ RUN = [
     ("empty --out", ["--out", ""], "--out is empty"),
     ("--out under a file", ["--out", "{file}/x"], "is not a directory"),
     ("--out in /proc", ["--out", "/proc/gammaswarm-fuzz"], "cannot write to /proc/gammaswarm-fuzz"),
+    # multi-cue areas (issue 23)
+    ("ragged cue_rates", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4]]"], "cue_rates is ragged"),
+    ("a zero cue rate", ["--set", "cue_rates=[[1e-4, 0], [1e-4, 1e-4]]"], "cue_rates: rates must be finite numbers > 0"),
+    ("a negative weight", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4, 1e-4]]", "--set", "cue_weights=[1, -2]"],
+     "cue_weights: weights must be finite numbers > 0"),
+    ("weights of the wrong length", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4, 1e-4]]", "--set",
+                                     "cue_weights=[1, 2, 3]"], "cue_weights has 3 weights; give one per cue (2"),
+    ("rates and cue_rates", ["--set", "rates=[1e-4, 2e-4]", "--set", "cue_rates=[[1e-4, 1e-4], [1e-4, 2e-4]]"],
+     "give rates or cue_rates, not both"),
+    ("one area of cues", ["--set", "cue_rates=[[1e-4, 2e-4]]"], "cue_rates needs at least two areas"),
+    ("cues with rate_changes", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4, 1e-4]]", "--set",
+                                "rate_changes=[[100, 1e-4, 2e-4]]"], "rate_changes is not supported with multi-cue"),
+    ("cues with detect_prob", ["--set", "cue_weights=[2]", "--set", "detect_prob=0.5"],
+     "detect_prob < 1 is not supported with multi-cue"),
+    ("cues with info_gain", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4, 1e-4]]", "--set", "algorithm=dmmd_info_gain"],
+     "target_rule = info_gain is not supported with multi-cue"),
+    ("cues with feedback", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4, 1e-4]]", "--set", "feedback_delay=10"],
+     "feedback_delay > 0 is not supported with multi-cue"),
 ]
 if Path("/sys/kernel").is_dir():  # writable by its mode bits for root, refused on write
     RUN.append(("--out in /sys", ["--out", "/sys/gammaswarm-fuzz/x"], "cannot write to /sys/gammaswarm-fuzz"))

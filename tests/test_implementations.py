@@ -74,6 +74,10 @@ def _other_value(name):
         return next(c for c in f.metadata["choices"] if c != default)
     if f.metadata["shape"] == "schedule":
         return [[100, 1e-4, 2e-4]]
+    if f.metadata["shape"] == "rows":
+        return [[1e-4, 2e-5], [1e-4, 1e-4]]
+    if f.metadata["shape"] == "list":
+        return [2.0]
     if isinstance(default, bool):
         return not default
     for v in (default * 0.5, default + 1, 0.5, 0.25, 1, 2, 3):

@@ -198,7 +198,7 @@ def run_batch(p: Params, *, reps: int, seed: int, point: int = 0, first_rep: int
     kp = kernel_params(p, rec_samples=samples, rec_events=events, rec_trace=trace)
     # the sensing stream is drawn from only by noisy sensing (sensing.py): seeded only then
     noisy = p.detect_prob < 1.0 or p.false_alarm_rate > 0.0
-    streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas),
+    streams = (rep_states(seed, point, first_rep, reps), world_states(seed, first_rep, reps, p.n_areas, p.n_cues),
                sense_states(seed, point, first_rep, reps) if noisy else np.zeros((reps, 4), np.uint64))
     # the feedback stream (seeding.py): drawn from only when feedback_prob < 1
     streams += (feedback_states(seed, first_rep, reps) if p.feedback_prob < 1.0
@@ -239,6 +239,7 @@ def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bo
         _, out2, _ = _run(p, kp, tuple(s[over] for s in streams), tuple(a[over] for a in risk),
                           s_room, e_room, t_room, room=room)
         extra = {j: (out2, m) for m, j in enumerate(over)}
+    C = p.n_cues  # with cues, samples and events name a unit k * C + c (cues.py): split here
     recs = []
     for r in range(reps):
         n = int(out.ts_len[r])
@@ -256,20 +257,26 @@ def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bo
         o, m = extra.get(r, (out, r))
         if samples:
             s = int(o.s_len[m])
-            rec.samples = {"robot": o.s_robot[m, :s].copy(), "area": o.s_area[m, :s].copy(),
+            rec.samples = {"robot": o.s_robot[m, :s].copy(), "area": o.s_area[m, :s] // C,
                            "tick": o.s_tick[m, :s].copy(), "x": o.s_x[m, :s].copy(),
                            "from_arrival": o.s_from[m, :s].copy()}
+            if C > 1:
+                rec.samples["cue"] = o.s_area[m, :s] % C
         if events:
             e = int(o.e_len[m])
-            rec.events = {"tick": o.e_tick[m, :e].copy(), "area": o.e_area[m, :e].copy(),
+            rec.events = {"tick": o.e_tick[m, :e].copy(), "area": o.e_area[m, :e] // C,
                           "watchers": o.e_watch[m, :e].copy()}
+            if C > 1:
+                rec.events["cue"] = o.e_area[m, :e] % C
         if trace:
             e = int(o.e_len[m])
-            rec.trace = trace_rows(o.tr[m, :int(o.tr_len[m])], o.e_tick[m, :e], o.e_area[m, :e],
+            rec.trace = trace_rows(o.tr[m, :int(o.tr_len[m])], o.e_tick[m, :e], o.e_area[m, :e] // C,
                                    rk.lost_tick[r])
         if robots:
+            # a, b per unit [N, K * C]; events per area, over its cues
             rec.robots = {"opinion": st.opinion[r].copy(), "a": st.a[r].copy(), "b": st.b[r].copy(),
-                          "events": st.own_samples[r].copy(), "visits": st.visits[r].copy(),
+                          "events": st.own_samples[r].reshape(p.n_robots, p.n_areas, C).sum(axis=2),
+                          "visits": st.visits[r].copy(),
                           "lost_tick": rk.lost_tick[r].copy()}
         recs.append(rec)
     over = np.flatnonzero(st.fb_meta[:, :, OVER].any(axis=1))

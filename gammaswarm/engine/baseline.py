@@ -8,7 +8,7 @@
 from .. import codes
 from .jit import cold, step
 
-from . import feedback
+from . import cues, feedback
 
 from .belief import ceil_ticks, set_opinion
 from .choice import argmin_random
@@ -19,9 +19,9 @@ from .rng import randint
 
 @cold
 def start(st, out, r, i, kp, tab):
-    for k in range(kp.n_areas):
-        st.a[r, i, k] = float("nan")
-        st.b[r, i, k] = float("nan")
+    for u in range(kp.n_units):
+        st.a[r, i, u] = float("nan")
+        st.b[r, i, u] = float("nan")
     for k in range(kp.n_areas):
         st.base_timer[r, i, k] = kp.base_t_obs
     st.phase[r, i] = NESTING
@@ -53,6 +53,8 @@ def arrive(st, out, r, i, t, kp, tab):
     k = st.target[r, i]
     t_obs = ceil_ticks(st.base_timer[r, i, k if kp.base_timer_rule == codes.TIMER_PER_AREA else 0], kp.tick_cap)
     start_visit(st, out, r, i, k, t, t_obs, kp)
+    if kp.cues:
+        cues.start_visit(st, r, i, k, t, kp)
     return make_key(t + t_obs, MEASURING, i, kp.robot_bits), False
 
 
@@ -107,6 +109,8 @@ def measurement(st, r, i, k, n, t_obs, kp):
     h = st.aring_head[r, i, k]
     st.aring_n[r, i, k, h] = n
     st.aring_ticks[r, i, k, h] = t_obs
+    if kp.cues:  # the visit's weighted events sum_c w_c n_c (cues.py; feedback is refused with cues)
+        st.aring_w[r, i, k, h] = st.visit_w[r, i]
     st.aring_head[r, i, k] = (h + 1) % w
     if st.aring_len[r, i, k] < w:
         st.aring_len[r, i, k] += 1
@@ -139,6 +143,8 @@ def measurement(st, r, i, k, n, t_obs, kp):
                     e += st.aring_n[r, i, kk, m]
                     ticks += st.aring_ticks[r, i, kk, m]
                 rate = e / ticks
+                if kp.cues:  # weighted counts per tick, sum_c w_c n_c / t
+                    rate = cues.weighted_events(st, r, i, kk) / ticks
                 if best < 0 or rate < best_rate:
                     best, best_rate = kk, rate
             changed = set_opinion(st, r, i, best, K)

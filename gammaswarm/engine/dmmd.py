@@ -8,7 +8,7 @@ Each returns the robot's next timer key and whether its opinion changed
 from .. import codes
 from .jit import cold, step
 
-from . import explore, feedback, info_gain, nest, sharing, skip
+from . import cues, explore, feedback, info_gain, nest, sharing, skip
 from .adoption import adopt_vote, after_belief_change
 from .belief import add_to_window, ceil_ticks, dissemination_time, refresh_interval
 from .choice import argmax_random, argmin_random
@@ -20,10 +20,14 @@ from .rng import randint, uniform
 @cold
 def start(st, out, r, i, kp, tab):
     """Tick 0: robot i nests, undecided, at the prior, for a uniform first stay."""
+    for u in range(kp.n_units):  # a belief per area, or per (area, cue) with cues
+        st.a[r, i, u] = kp.prior_a
+        st.b[r, i, u] = kp.prior_b
     for k in range(kp.n_areas):
-        st.a[r, i, k] = kp.prior_a
-        st.b[r, i, k] = kp.prior_b
-        refresh_interval(st, r, i, k, tab, kp)
+        if kp.cues:
+            cues.refresh(st, r, i, k, tab, kp)
+        else:
+            refresh_interval(st, r, i, k, tab, kp)
     st.phase[r, i] = NESTING
     # nest.enter(st, r, i, 0, UNDECIDED, kp) at tick 0 is nest.join: the run loop then compiles
     # nest.enter once, for enter_nest
@@ -53,12 +57,18 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         return make_key(t + dissemination_time(st, r, i, kp), NESTING, i, kp.robot_bits), False
     nest.leave(st, r, i, t, kp, tally)
     warm = False
-    for k in range(K):
-        if st.known[r, i, k] < kp.warmup_samples:
-            warm = True
+    if kp.cues:  # cues.py: an area's samples over all its cues
+        warm = cues.warm(st, r, i, kp)
+    else:
+        for k in range(K):
+            if st.known[r, i, k] < kp.warmup_samples:
+                warm = True
     changed = False
     if warm:
-        target = argmin_random(st.known[r, i], K, rng)
+        if kp.cues:
+            target = argmin_random(st.area_known[r, i], K, rng)
+        else:
+            target = argmin_random(st.known[r, i], K, rng)
     else:
         if kp.message_loss > 0.0:
             for k in range(K):
@@ -97,6 +107,11 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
 def arrive(st, out, r, i, t, kp, tab):
     """End of Leaving: measure for t_obs = obs_factor * hi of the target area."""
     k = st.target[r, i]
+    if kp.cues:  # cues.py: the interval with every weight 1, and every cue's working belief
+        t_obs = ceil_ticks(kp.obs_factor * cues.t_obs_end(st, r, i, k, tab, kp), kp.tick_cap)
+        start_visit(st, out, r, i, k, t, t_obs, kp)
+        cues.start_visit(st, r, i, k, t, kp)
+        return make_key(t + t_obs, MEASURING, i, kp.robot_bits), False
     t_obs = ceil_ticks(kp.obs_factor * st.hi[r, i, k], kp.tick_cap)
     start_visit(st, out, r, i, k, t, t_obs, kp)
     st.work_a[r, i] = st.a[r, i, k]
@@ -111,6 +126,11 @@ def end_measuring(st, out, r, i, t, kp, tab):
     end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
     changed = False
+    if kp.cues:  # cues.py (feedback is refused with cues)
+        if cues.end_visit(st, r, i, k, tab, kp):
+            changed = after_belief_change(st, r, i, kp)
+        st.phase[r, i] = RETURNING
+        return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
     # feedback.py: a lost measurement changes nothing, a delayed one waits
     if not kp.feedback or feedback.at_once(st, r, i, k, t, kp):
         if kp.estimator == codes.INTERARRIVAL:
@@ -139,13 +159,16 @@ def enter_nest(st, out, r, i, t, kp, tab):
     if kp.sharing:
         if kp.share_rule == codes.CONFIDENCE:
             shared = sharing.share_confidence(st.a, st.b, st.nest_list, st.n_nest, st.in_sums, r, i,
-                                              K, kp.prior_a, kp.share_weight, kp.message_loss,
+                                              kp.n_units, kp.prior_a, kp.share_weight, kp.message_loss,
                                               st.rng, st.scratch_f)
         else:
             shared = nest.share(st, r, i, kp)
         if shared:
             for k in range(K):
-                refresh_interval(st, r, i, k, tab, kp)
+                if kp.cues:
+                    cues.refresh(st, r, i, k, tab, kp)
+                else:
+                    refresh_interval(st, r, i, k, tab, kp)
             changed = after_belief_change(st, r, i, kp)
     op = st.opinion[r, i]
     t_diss = dissemination_time(st, r, i, kp)

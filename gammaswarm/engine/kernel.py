@@ -36,7 +36,7 @@ from .ref import TupleRef, local, ref
 from .specialise import folded, switches
 
 from .. import codes
-from . import baseline, dmmd, failures, sensing, world
+from . import baseline, cues, dmmd, failures, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, earliest, key_phase, key_robot, key_tick
 from .heap import reset, set_key
 from .nest import flush_pending
@@ -126,18 +126,24 @@ def _build(SWITCHES):
                     next_row += rec
                 if kp.sharing and st.n_pending[r] > 0 and (is_event or is_loss or t > st.pending_tick[r]
                                             or key_phase(key, B) != RETURNING):
-                    flush_pending(st, r, K)
+                    flush_pending(st, r, kp.n_units)
                 if is_event:
                     if kp.false_alarm_rate > 0.0 and ke == codes.FALSE_ALARM:
                         sensing.false_alarm(st, out, r, t, kp)
                         continue
                     if kp.rec_events:
-                        log_event(st_, out_, r, ke, t)
-                    sensing.deliver_event(st, out, r, ke, t, kp)
+                        log_event(st_, out_, r, ke, t, kp_)
+                    if kp.cues:  # ke is a unit (area, cue): cues.py
+                        cues.deliver(st, out, r, ke, t, kp)
+                    else:
+                        sensing.deliver_event(st, out, r, ke, t, kp)
                     world.advance(st, r, ke, kp)
                     ask = True
                 if (kp.failure_rate > 0.0 and is_loss) or (is_event and kp.damage_prob > 0.0):
-                    changed |= failures.lose(st, rk, r, t, codes.BREAKDOWN if is_loss else ke, kp)
+                    lk = ke
+                    if kp.cues and is_event:
+                        lk = ke // kp.n_cues  # the event's area
+                    changed |= failures.lose(st, rk, r, t, codes.BREAKDOWN if is_loss else lk, kp)
                     tb = failures.next_breakdown(rk_, r)
                 if is_event or is_loss:
                     continue

@@ -3,7 +3,9 @@
 Everything a kernel sees is a plain scalar or array gathered in named tuples, so the
 path of a parameter is short: ``Params`` (validated) -> :func:`kernel_params`
 (parameters.py) -> kernel. Shapes use R = repetitions, N = robots, K = areas,
-W = ring-buffer length, T = timeseries rows, S = sample capacity.
+W = ring-buffer length, T = timeseries rows, S = sample capacity; U = K * C units
+(area, cue) with C cues per area (``cue_rates``; U = K without cues), where beliefs and
+the world's processes are per unit (engine/cues.py).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ State = namedtuple("State", [
     "base_timer",   # float64 [R, N, K] baseline observation timer (slot 0 when shared)
     "bring_n",      # int64 [R, N, Wb] baseline: events of the last visits (any area)
     "bring_len", "bring_head",  # int64 [R, N]
-    # per robot and area [R, N, K]
+    # per robot and area [R, N, K] (a, b, own_samples, ring_*: per unit [R, N, U])
     "a", "b", "lo", "hi",        # float64 belief and credible interval
     "sep_lo", "sep_hi",          # float64 interval at separation_level (lo, hi themselves if
                                  # separation_level == ci_level)
@@ -52,7 +54,7 @@ State = namedtuple("State", [
     "aring_len", "aring_head",   # int64 [R, N, K]
     # ring buffers [R, N, K, W]
     "ring_dn", "ring_dx",        # float64 what each buffered sample added to (a, b)
-    # the world, per area [R, K] (world.py)
+    # the world, per area [R, K] (world.py; per unit [R, U] with cues)
     "ev_time",      # float64 next event time (continuous, real ticks)
     "ev_tick",      # int64 floor(ev_time), world.NO_EVENT when past any horizon
     "w_rate",       # float64 rate in force
@@ -66,20 +68,27 @@ State = namedtuple("State", [
     "meas_list",    # int64 [R, K, N] those robots
     "occ",          # int64 nesting robots per broadcast opinion
     "entries",      # int64 nest entries per broadcast opinion so far (nest.py)
-    "sum_a", "sum_b",  # float64 sums of (a, b) over nesting robots (sharing)
+    "sum_a", "sum_b",  # float64 [R, U] sums of (a, b) over nesting robots (sharing)
     # nest [R, N] and per-rep scalars [R]
     "nest_list", "n_nest", "n_sums",
     "pending", "n_pending", "pending_tick",
     "cnt",          # int64 [R, K+1] robots per opinion (last: undecided)
     "rng",          # uint64 [R, 4]
     "scratch_i",    # int64 [R, K] vote tally
-    "scratch_f",    # float64 [R, 3, K] shared-belief accumulators
+    "scratch_f",    # float64 [R, 3, U] shared-belief accumulators
     # imperfect feedback (feedback.py); with feedback off, known is own_samples itself
     "known",        # int64 [R, N, K] samples of the measurements applied (warm-up, skip)
     "fb_rng",       # uint64 [R, 4] the feedback stream (seeding.feedback_states)
     "fb_meta",      # int64 [R, N, feedback.COLUMNS] rings' heads and lengths, losses
     "fb_q",         # int64 [R, N, P, 4] pending measurements (due, area, n, t_obs)
     "fb_x",         # float64 [R, N, S] their interarrival samples
+    # multi-cue areas (cues.py; [R, N, 1], [R, N, 1, 1] without cues)
+    "cue_last",     # int64 [R, N, C] arrival tick, then tick of the cue's last event this visit
+    "cue_n",        # int64 [R, N, C] the cue's events this visit
+    "cue_wa", "cue_wb",  # float64 [R, N, C] the cue's belief with this visit's samples applied
+    "area_known",   # int64 [R, N, K] samples per area over its cues (warm-up)
+    "visit_w",      # float64 [R, N] weighted events sum_c w_c n_c this visit (baseline)
+    "aring_w",      # float64 [R, N, K, Wb] baseline: weighted events of the last visits per area
 ])
 
 # Robots at risk (failures.py): state and outputs in a tuple of their own, passed only to
@@ -131,6 +140,8 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
     from .feedback import COLUMNS
 
     R, N, K = reps, p.n_robots, p.n_areas
+    C = p.n_cues
+    U = K * C  # units (area, cue): beliefs and the world's processes (cues.py)
     W = max(p.ci_window, 1)
     Wb = p.base_window
     i64, f64 = np.int64, np.float64
@@ -139,7 +150,7 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         return np.zeros(shape, dtype=dtype)
 
     P, S = room or feedback_room(p)
-    own_samples = z(R, N, K)
+    own_samples = z(R, N, U)
     feedback = p.feedback_prob < 1.0 or p.feedback_delay > 0
     if feedback_states is None:
         feedback_states = np.zeros((R, 4), np.uint64)
@@ -156,24 +167,27 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         nest_start=np.full((R, N), NO_TICK, i64), last_exit=np.full((R, N), NO_TICK, i64),
         list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, K, dtype=f64),
         bring_n=z(R, N, Wb), bring_len=z(R, N), bring_head=z(R, N),
-        a=z(R, N, K, dtype=f64), b=z(R, N, K, dtype=f64), lo=lo, hi=hi,
+        a=z(R, N, U, dtype=f64), b=z(R, N, U, dtype=f64), lo=lo, hi=hi,
         sep_lo=sep_lo, sep_hi=sep_hi, own_samples=own_samples, visits=z(R, N, K),
-        ring_len=z(R, N, K), ring_head=z(R, N, K), tally_base=z(R, N, K),
+        ring_len=z(R, N, U), ring_head=z(R, N, U), tally_base=z(R, N, K),
         aring_n=z(R, N, K, Wb), aring_ticks=z(R, N, K, Wb), aring_len=z(R, N, K),
         aring_head=z(R, N, K),
-        ring_dn=z(R, N, K, W, dtype=f64), ring_dx=z(R, N, K, W, dtype=f64),
-        ev_time=z(R, K, dtype=f64), ev_tick=z(R, K), w_rate=z(R, K, dtype=f64),
+        ring_dn=z(R, N, U, W, dtype=f64), ring_dx=z(R, N, U, W, dtype=f64),
+        ev_time=z(R, U, dtype=f64), ev_tick=z(R, U), w_rate=z(R, U, dtype=f64),
         w_rng=np.array(world_states, dtype=np.uint64, order="C", copy=True), w_seg=z(R),
         s_rng=np.array(sense_states, dtype=np.uint64, order="C", copy=True),
         fa_time=z(R, dtype=f64), fa_tick=z(R),
         n_meas=z(R, K), meas_list=z(R, K, N),
-        occ=z(R, K), entries=z(R, K), sum_a=z(R, K, dtype=f64), sum_b=z(R, K, dtype=f64),
+        occ=z(R, K), entries=z(R, K), sum_a=z(R, U, dtype=f64), sum_b=z(R, U, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
         pending_tick=np.full(R, NO_TICK, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
-        scratch_i=z(R, K), scratch_f=z(R, 3, K, dtype=f64),
-        known=z(R, N, K) if feedback else own_samples,
+        scratch_i=z(R, K), scratch_f=z(R, 3, U, dtype=f64),
+        known=z(R, N, U) if feedback else own_samples,
         fb_rng=np.array(feedback_states, dtype=np.uint64, order="C", copy=True),
         fb_meta=z(R, N, COLUMNS), fb_q=z(R, N, P, 4), fb_x=z(R, N, S, dtype=f64),
+        cue_last=z(R, N, C), cue_n=z(R, N, C), cue_wa=z(R, N, C, dtype=f64), cue_wb=z(R, N, C, dtype=f64),
+        area_known=z(R, N, K if p.cues else 1), visit_w=z(R, N, dtype=f64),
+        aring_w=z(R, N, K, Wb, dtype=f64) if p.cues else z(R, N, 1, 1, dtype=f64),
     )
 
 

@@ -56,7 +56,7 @@ def leave(st, r, i, t, kp, tally):
     st.n_nest[r] = lists.remove(st.nest_list[r], st.list_pos[r], st.n_nest[r], i)
     st.last_exit[r, i] = t
     if kp.sharing:
-        _sums_remove(st, r, i, kp.n_areas)
+        _sums_remove(st, r, i, kp.n_units)
 
 
 # ----- belief sums over nesting robots (dmmd_sharing) ---------------------------------
@@ -71,10 +71,10 @@ def defer_sum(st, r, i, t):
 
 
 @step
-def flush_pending(st, r, n_areas):
+def flush_pending(st, r, n_units):
     for m in range(st.n_pending[r]):
         i = st.pending[r, m]
-        for k in range(n_areas):
+        for k in range(n_units):
             st.sum_a[r, k] += st.a[r, i, k]
             st.sum_b[r, k] += st.b[r, i, k]
         st.in_sums[r, i] = 1
@@ -83,12 +83,12 @@ def flush_pending(st, r, n_areas):
 
 
 @step
-def _sums_remove(st, r, i, n_areas):
+def _sums_remove(st, r, i, n_units):
     if st.in_sums[r, i] == 0:
         return
     st.in_sums[r, i] = 0
     st.n_sums[r] -= 1
-    for k in range(n_areas):
+    for k in range(n_units):
         if st.n_sums[r] == 0:  # empty nest: drop accumulated rounding
             st.sum_a[r, k] = 0.0
             st.sum_b[r, k] = 0.0
@@ -106,7 +106,7 @@ def share(st, r, i, kp):
     n = st.n_sums[r]
     if n == 0:
         return False
-    K = kp.n_areas
+    K = kp.n_units  # the beliefs: per area, or per (area, cue) with cues
     w = kp.share_weight
     if kp.message_loss > 0.0:
         got = 0

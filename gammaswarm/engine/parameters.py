@@ -45,7 +45,20 @@ KERNEL = (
     # bits of a robot index in a timer key (heap.py)
     Derived("robot_bits", ("n_robots", "max_ticks", "init_wait_max", "t_diss_max"),
             lambda p, c: c.robot_bits),
-    Derived("rates", ("rates",), lambda p, c: np.asarray(p.rates, dtype=np.float64)),  # [K] from tick 0
+    # [U] from tick 0: each area's rate, or with cues each unit's (area k, cue c) at k * C + c
+    Derived("rates", ("rates", "cue_rates"), lambda p, c: np.asarray(
+        [x for row in p.cue_rates for x in row] if p.cue_rates and p.cues else p.rates, dtype=np.float64),
+        loop=""),
+    # multi-cue areas (cues.py): the switch, cues per area C, units U = K * C, area k's units
+    # [K, C], the weights [C] and all-ones weights [C] (t_obs)
+    Derived("cues", ("cue_rates", "cue_weights"), lambda p, c: p.cues, loop="composite"),
+    Derived("n_cues", ("cue_rates",), lambda p, c: p.n_cues if p.cues else 1, loop=""),
+    Derived("n_units", ("rates", "cue_rates"), lambda p, c: p.n_areas * (p.n_cues if p.cues else 1), loop=""),
+    Derived("cue_units", ("rates", "cue_rates"), lambda p, c: np.arange(
+        p.n_areas * p.n_cues, dtype=np.int64).reshape(p.n_areas, p.n_cues), loop=""),
+    Derived("cue_w", ("cue_rates", "cue_weights"), lambda p, c: np.asarray(p.weights, dtype=np.float64),
+            loop=""),
+    Derived("cue_ones", ("cue_rates",), lambda p, c: np.ones(p.n_cues, dtype=np.float64), loop=""),
     "hazard",
     Derived("inv_shape", ("weibull_shape",), lambda p, c: 1.0 / p.weibull_shape),
     # Gamma(1 + 1/weibull_shape): Weibull scale = 1 / (rate * gamma_factor)

@@ -38,13 +38,14 @@ def terminated(st, rk, r, kp):
 
 
 @cold
-def log_event(st, out, r, k, tick):
-    """Append a world event (tick, area, robots measuring there) to the events table."""
+def log_event(st, out, r, k, tick, kp):
+    """Append a world event (tick, area, robots measuring there) to the events table; with
+    cues k is the unit k * n_cues + c (engine.run_batch splits it into area and cue)."""
     e = out.e_len[r]
     if e < out.e_tick.shape[1]:
         out.e_tick[r, e] = tick
         out.e_area[r, e] = k
-        out.e_watch[r, e] = st.n_meas[r, k]
+        out.e_watch[r, e] = st.n_meas[r, k // kp.n_cues]
     out.e_len[r] = e + 1
 
 

@@ -56,7 +56,7 @@ def _draw(st, r, k, origin, kp):
 def init(st, r, kp):
     """Tick 0: every area's process starts at the initial rates."""
     st.w_seg[r] = 0
-    for k in range(kp.n_areas):
+    for k in range(kp.n_units):  # with cues, every (area, cue) process (cues.py)
         st.w_rate[r, k] = kp.rates[k]
         _draw(st, r, k, 0.0, kp)
 
@@ -80,9 +80,10 @@ def _earliest(st, r, n_areas):
 
 @step
 def next_event(st, r, kp):
-    """(tick, area) of the world's earliest pending event, ties to the lowest area;
+    """(tick, area) of the world's earliest pending event, ties to the lowest area (with
+    cues: (tick, unit), unit k * n_cues + c; rate changes are refused with cues);
     (NO_EVENT, codes.NO_AREA) if none. Rate changes due before it are applied first."""
-    best_t, best_k = _earliest(st, r, kp.n_areas)
+    best_t, best_k = _earliest(st, r, kp.n_units)
     n_changes = kp.n_rate_changes  # a constant 0 in loops without rate changes (specialise.py),
     # so that the loop below is pruned from them
     while n_changes > 0 and st.w_seg[r] < n_changes and kp.change_ticks[st.w_seg[r]] <= best_t:
@@ -91,5 +92,5 @@ def next_event(st, r, kp):
             st.w_rate[r, k] = kp.change_rates[c, k]
             _draw(st, r, k, float(kp.change_ticks[c]), kp)
         st.w_seg[r] = c + 1
-        best_t, best_k = _earliest(st, r, kp.n_areas)
+        best_t, best_k = _earliest(st, r, kp.n_units)
     return best_t, best_k
