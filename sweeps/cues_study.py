@@ -1,6 +1,6 @@
 """The study of docs/extensions.md, "Composite options: multi-cue areas" (issue 23, part 1).
 
-    PYTHONPATH=. python sweeps/cues_study.py [--reps 48] [--out results/cues_study]
+    PYTHONPATH=. python sweeps/cues_study.py [--reps 64] [--out results/cues_study]
 
 Two cues, weights 1 and 2, so an area's hazard is h_k = lambda_k0 + 2 lambda_k1. The
 weighted hazards are the paper's environments: easy h = (1/20000, 1/10000), difficult
@@ -160,7 +160,10 @@ def figure(s: pd.DataFrame, beliefs: pd.DataFrame, path: Path) -> None:
         ax.set_xticks(x, [f"{e}\n{sp}" for e, sp in cases])
         ax.set_title(title)
     axes[1].axhline(BASE["max_ticks"], color="grey", lw=0.8, ls=":")
-    axes[0].legend(fontsize=7, loc="lower left")
+    axes[1].text(0.02, BASE["max_ticks"] * 1.01, "cap (timeouts)", fontsize=7, color="grey",
+                 transform=axes[1].get_yaxis_transform())
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=4, fontsize=8, frameon=False)
     # the short bias per cue: estimated / true mean gap, per-cue robots, interarrival vs exposure
     b = beliefs[(beliefs.belief == "cues") & (beliefs.area >= 0)].copy()
     b["ratio"] = b["est_gap"] / b["true_gap"]
@@ -170,11 +173,16 @@ def figure(s: pd.DataFrame, beliefs: pd.DataFrame, path: Path) -> None:
         keys = list(zip(sub.env_h, sub.split, sub.area, sub.cue))
         labels = [f"{e[0]} {sp[:4]} k{k}c{c}" for e, sp, k, c in keys]
         axes[2].bar(np.arange(len(sub)) + (j - 0.5) * 0.4, sub["ratio"], 0.4, label=est)
+    pooled = beliefs[(beliefs.belief == "pooled") & (beliefs.area >= 0) & (beliefs.estimator == "interarrival")]
+    axes[2].axhline(float((pooled.est_gap / pooled.true_gap).median()), color="tab:green", lw=1, ls="--",
+                    label="pooled as one cue, interarrival (median)")
     axes[2].set_xticks(np.arange(len(labels)), labels, rotation=90, fontsize=7)
     axes[2].axhline(1.0, color="k", lw=0.8)
-    axes[2].set_title("per-cue estimated / true mean gap (robots' median)")
-    axes[2].legend(fontsize=7)
-    fig.tight_layout()
+    axes[2].set_yscale("log")
+    axes[2].set_title("per-cue belief: estimated / true mean gap\n(robots' median at the end; k area, c cue)",
+                      fontsize=10)
+    axes[2].legend(fontsize=7, loc="lower right")
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -182,7 +190,7 @@ def figure(s: pd.DataFrame, beliefs: pd.DataFrame, path: Path) -> None:
 
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reps", type=int, default=48)
+    ap.add_argument("--reps", type=int, default=64)
     ap.add_argument("--out", type=Path, default=Path("results/cues_study"))
     ap.add_argument("--figures", type=Path, default=Path("docs/figures/cues"))
     a = ap.parse_args(argv)
