@@ -134,8 +134,9 @@ class Params:
     cue_rates: tuple = _p((), "rows [rate_0, ..], one per area, of one hazard rate per cue (each cue its "
                           "own process); replaces rates, which become each row's total; [] for none",
                           shape="rows", loop="composite", off=())
-    cue_weights: tuple = _p((), "one weight > 0 per cue: an area's hazard is sum_c cue_weights[c] * rate_c, "
-                            "its argmin is correct; [] for all 1", shape="list", loop="composite", off=())
+    cue_weights: tuple = _p((), "one weight in [1e-6, 1e6] per cue: an area's hazard is sum_c "
+                            "cue_weights[c] * rate_c, its argmin is correct; [] for all 1", shape="list",
+                            lo=1e-6, hi=1e6, loop="composite", off=())
     n_robots: int = _p(50, "swarm size N", lo=1)
     # --- the hazard world (gammaswarm/engine/world.py) ---------------------------
     hazard: str = _p("poisson", "hazard process of each area: poisson, or weibull renewal gaps",
@@ -447,7 +448,11 @@ def _coerce(name: str, value: Any) -> Any:
     if meta["shape"] == "rows":
         return _rows(name, value)
     if meta["shape"] == "list":
-        return tuple(_positive(name, x, "weights") for x in _list(name, value, "a list of numbers"))
+        out = tuple(_positive(name, x, "weights") for x in _list(name, value, "a list of numbers"))
+        for x in out:
+            if not meta["lo"] <= x <= meta["hi"]:
+                raise ConfigError(f"{name}: weights must be in [{meta['lo']:g}, {meta['hi']:g}], got {_show(x)}")
+        return out
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value

@@ -99,9 +99,12 @@ def matched_gamma(a: list, b: list, weights: list) -> tuple[float, float]:
     """(shape, rate) of the Gamma with the mean and variance of h = sum_j w_j lambda_j,
     lambda_j ~ Gamma(a_j, rate b_j) (docs/model.md, "Composite options"):
     m = sum w a/b, v = sum w^2 a/b^2, shape m^2/v, rate m/v."""
-    m = sum(w * aj / bj for w, aj, bj in zip(weights, a, b))
-    v = sum(w * w * aj / (bj * bj) for w, aj, bj in zip(weights, a, b))
-    return m * m / v, m / v
+    x = [w * (aj / bj) for w, aj, bj in zip(weights, a, b)]   # each term's mean
+    top = max(x)
+    y = [xj / top for xj in x]         # scaled: m^2 may overflow where shape and rate do not
+    s = sum(y)
+    shape = s * s / sum(yj * yj / aj for yj, aj in zip(y, a))
+    return shape, shape / (top * s)
 
 
 def matched_interval(a: list, b: list, weights: list, level: float) -> tuple[float, float]:

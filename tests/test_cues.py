@@ -42,6 +42,17 @@ def test_matched_interval_is_the_invgamma_of_the_matched_gamma(a, b, w, level):
     assert min(a) * (1 - 1e-12) <= shape <= sum(a) * (1 + 1e-12)
 
 
+def test_matched_interval_is_finite_at_the_priors_extremes():
+    """A tiny prior_b (1e-200, accepted) puts a/b near 1e200: m^2 would overflow, the
+    scaled computation does not (shape and rate as scipy's InvGamma takes them)."""
+    a, b, w = [0.5, 0.5], [1e-200, 3e-200], [1e6, 1e-6]
+    shape, rate = reference.matched_gamma(a, b, w)
+    assert math.isfinite(shape) and math.isfinite(rate) and shape >= 0.5
+    lo, hi = _engine_interval(a, b, w, 0.95)
+    want = stats.invgamma.ppf([0.025, 0.975], shape, scale=rate)
+    assert lo == pytest.approx(want[0], rel=1e-10) and hi == pytest.approx(want[1], rel=1e-10)
+
+
 def test_matched_gamma_has_the_sums_mean_and_variance_by_monte_carlo():
     """Monte Carlo of h = sum w lambda, lambda ~ Gamma(a, rate b): its mean and variance
     are the matched Gamma's (4e5 draws: standard errors ~0.2% of the mean, ~0.5% of the

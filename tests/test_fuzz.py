@@ -95,6 +95,7 @@ RUN = [
     ("rates and cue_rates", ["--set", "rates=[1e-4, 2e-4]", "--set", "cue_rates=[[1e-4, 1e-4], [1e-4, 2e-4]]"],
      "give rates or cue_rates, not both"),
     ("one area of cues", ["--set", "cue_rates=[[1e-4, 2e-4]]"], "cue_rates needs at least two areas"),
+    ("a weight beyond 1e6", ["--set", "cue_weights=[1e7]"], "cue_weights: weights must be in [1e-06, 1e+06]"),
     ("cues with rate_changes", ["--set", "cue_rates=[[1e-4, 2e-4], [1e-4, 1e-4]]", "--set",
                                 "rate_changes=[[100, 1e-4, 2e-4]]"], "rate_changes is not supported with multi-cue"),
     ("cues with detect_prob", ["--set", "cue_weights=[2]", "--set", "detect_prob=0.5"],

@@ -28,16 +28,24 @@ from .quantile import credible_interval
 @leaf
 def matched_gamma(a, b, units, weights, n):
     """(shape, rate) of the Gamma matched to h = sum_{j < n} weights[j] * lambda_{units[j]},
-    lambda_u ~ Gamma(a[u], rate b[u]) independently (``a``, ``b``: one robot's beliefs)."""
-    m = 0.0
-    v = 0.0
+    lambda_u ~ Gamma(a[u], rate b[u]) independently (``a``, ``b``: one robot's beliefs).
+
+    With x_j = w_j a_j / b_j (term j's mean), m = sum x_j and v = sum x_j^2 / a_j, so
+    shape = (sum y_j)^2 / sum (y_j^2 / a_j) and rate = shape / m for y = x / max x: the
+    same numbers, without squaring m (a prior_b of 1e-200 puts a/b near 1e200)."""
+    top = 0.0
     for j in range(n):
         u = units[j]
-        lam = a[u] / b[u]
-        w = weights[j]
-        m += w * lam
-        v += w * w * lam / b[u]
-    return m * m / v, m / v
+        top = max(top, weights[j] * (a[u] / b[u]))
+    s = 0.0
+    q = 0.0
+    for j in range(n):
+        u = units[j]
+        y = weights[j] * (a[u] / b[u]) / top
+        s += y
+        q += y * y / a[u]
+    shape = s * s / q
+    return shape, shape / (top * s)
 
 
 @leaf
