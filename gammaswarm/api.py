@@ -42,6 +42,20 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     DataFrames.
     """
     p = resolve_params(params, **overrides)
+    parts = [build_result(p, recs, point=point, seed=seed, first_rep=first, meta=meta)
+             for first, recs, meta in run_records(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
+                                                  samples=samples, robots=robots, events=events,
+                                                  trace=trace, engine=engine)]
+    return parts[0] if len(parts) == 1 else Result.concat(parts)
+
+
+def run_records(p: Params, *, reps: int = 1, seed: int = 0, point: int = 0, first_rep: int = 0,
+                samples: bool = False, robots: bool = False, events: bool = False, trace: bool = False,
+                engine: str = "fast"):
+    """:func:`simulate`'s checks and runs, without its tables: yields ``(first_rep,
+    records, meta)`` per block of repetitions (one block unless the batch is too large for
+    memory at once), the engine's :class:`~gammaswarm.result.RepRecord` list of each. The
+    sweep builds its Arrow tables from these (``sweep/records.py``)."""
     for name, value in (("reps", reps), ("seed", seed), ("point", point), ("first_rep", first_rep)):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{name} must be an integer, got {value!r}")
@@ -58,22 +72,21 @@ def simulate(params: Params | dict | None = None, *, reps: int = 1, seed: int = 
     if trace:
         check_trace(p)
     chunk = batch_reps(p, reps, samples=samples, robots=robots, events=events, trace=trace)
-    if chunk < reps:  # too large for memory at once: blocks of repetitions, same rows
-        return Result.concat([
-            simulate(p, reps=min(chunk, reps - i), seed=seed, point=point, first_rep=first_rep + i,
-                     samples=samples, robots=robots, events=events, trace=trace, engine=engine)
-            for i in range(0, reps, chunk)])
-    t0 = time.perf_counter()
-    extra = {"trace": True} if trace else {}
-    if engine == "fast":
-        from .engine import run_batch
-        from .memory import check_rerun
-        extra["check_rerun"] = check_rerun  # a rerun with more room is checked first
-    else:
-        from .reference import run_batch
-    recs = run_batch(p, reps=reps, seed=seed, point=point, first_rep=first_rep,
-                     samples=samples, robots=robots, events=events, **extra)
-    meta = {"engine": engine, "wall_s": time.perf_counter() - t0}
-    if all(r.n_changes is not None for r in recs):
-        meta["state_changes"] = int(sum(r.n_changes for r in recs))
-    return build_result(p, recs, point=point, seed=seed, first_rep=first_rep, meta=meta)
+    # too large for memory at once: blocks of repetitions, same rows (a block of at most
+    # chunk repetitions passes batch_reps itself)
+    for i in range(0, reps, chunk):
+        n = min(chunk, reps - i)
+        t0 = time.perf_counter()
+        extra = {"trace": True} if trace else {}
+        if engine == "fast":
+            from .engine import run_batch
+            from .memory import check_rerun
+            extra["check_rerun"] = check_rerun  # a rerun with more room is checked first
+        else:
+            from .reference import run_batch
+        recs = run_batch(p, reps=n, seed=seed, point=point, first_rep=first_rep + i,
+                         samples=samples, robots=robots, events=events, **extra)
+        meta = {"engine": engine, "wall_s": time.perf_counter() - t0}
+        if all(r.n_changes is not None for r in recs):
+            meta["state_changes"] = int(sum(r.n_changes for r in recs))
+        yield first_rep + i, recs, meta

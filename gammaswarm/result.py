@@ -13,10 +13,9 @@ import tempfile
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -25,6 +24,9 @@ from .errors import OutputError
 from .outputs import RUN_COLUMNS
 from .params import PARAMETERS, Params, correct_area_of
 from .tables import TABLES
+
+if TYPE_CHECKING:  # pandas is loaded where a DataFrame is built: a sweep builds none
+    import pandas as pd
 
 REASON_CODE = codes.REASONS
 #: reason names by code (the runs table's ``reason`` column)
@@ -73,19 +75,24 @@ def run_id(point: int, rep: int) -> str:
     return f"p{point:05d}r{rep:06d}"
 
 
+_SHAPES = tuple((name, f.metadata["shape"], f.metadata.get("column") or name) for name, f in PARAMETERS.items())
+
+
 def param_columns(params: Params) -> dict:
     """Parameter values as flat columns, by each parameter's ``shape`` (params.py): a
     per-area vector is a JSON list plus one ``<column>_<k>`` column per area, a schedule
     is a JSON list of rows."""
     cols = {}
-    for name, value in params.to_dict().items():
-        meta = PARAMETERS[name].metadata
-        if meta["shape"] == "per_area":
+    for name, shape, column in _SHAPES:  # Params.to_dict's values, without its deep copy
+        value = getattr(params, name)
+        if shape == "per_area":
             cols[name] = json.dumps(list(value))
             for k, x in enumerate(value):
-                cols[f"{meta['column'] or name}_{k}"] = x
-        elif meta["shape"] in ("schedule", "rows", "list"):
-            cols[name] = json.dumps(value)
+                cols[f"{column}_{k}"] = x
+        elif shape in ("schedule", "rows"):  # as Params.to_dict gives them: lists of lists
+            cols[name] = json.dumps([list(row) for row in value])
+        elif shape == "list":
+            cols[name] = json.dumps(list(value))
         else:
             cols[name] = value
     cols["n_areas"] = params.n_areas
@@ -130,6 +137,8 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
     """One row per repetition. Built column by column (a list of each column's values,
     the parameters' repeated): pandas converts each column once, where a list of row
     dicts cost a sweep's small task more than its runs."""
+    import pandas as pd
+
     n = len(recs)
     reps = range(first_rep, first_rep + n)
     cols: dict[str, list] = {"run_id": [run_id(point, rep) for rep in reps], "point": [point] * n,
@@ -157,6 +166,8 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
 
 def _stack(point: int, first_rep: int, lengths: list[int], columns: dict) -> pd.DataFrame:
     """One DataFrame from per-repetition column arrays (concatenated once, not per rep)."""
+    import pandas as pd
+
     lengths = np.asarray(lengths, dtype=np.int64)
     reps = np.arange(first_rep, first_rep + len(lengths), dtype=np.int64)
     ids = np.array([run_id(point, int(r)) for r in reps], dtype=object)
@@ -199,6 +210,8 @@ def _events_table(point: int, seed: int, first_rep: int, recs: list[RepRecord]) 
 
 
 def _trace_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    import pandas as pd
+
     columns = {name: ([r.trace[name] for r in recs], np.int64) for name in ("tick", "robot", "phase", "area", "opinion")}
     df = _stack(point, first_rep, [len(r.trace["tick"]) for r in recs], columns)
     df["phase"] = pd.Series(np.asarray(TRACE_PHASES, dtype=object)[df["phase"].to_numpy()], dtype="str",
@@ -207,6 +220,8 @@ def _trace_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFr
 
 
 def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    import pandas as pd
+
     K, N = params.n_areas, params.n_robots
     columns = {"robot": ([np.arange(N)] * len(recs), np.int64),
                "opinion": ([r.robots["opinion"] for r in recs], np.int64)}
@@ -242,6 +257,8 @@ class Result:
     @classmethod
     def concat(cls, parts: list["Result"]) -> "Result":
         """One Result from blocks of repetitions of the same configuration."""
+        import pandas as pd
+
         def cat(name):
             frames = [getattr(r, name) for r in parts]
             return None if frames[0] is None else pd.concat(frames, ignore_index=True)

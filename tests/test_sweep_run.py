@@ -89,6 +89,41 @@ def test_the_fast_schema_path_writes_what_the_slow_one_did(spec):
                     assert again.equals(slow, check_metadata=True), (name, max_areas, len(part))
 
 
+def test_tables_built_from_the_records_are_those_of_the_pandas_path(spec):
+    """records.task_tables (what a sweep's task writes, no DataFrame on the way) is
+    conform_arrow of build_result's DataFrames, to the last bit of the schema metadata,
+    for every table, a block that does not start at repetition 0, padding to more areas,
+    and design columns; and it loads no pandas."""
+    import subprocess
+
+    from gammaswarm.api import run_records
+    from gammaswarm.result import build_result
+    from gammaswarm.sweep.dataset import conform_arrow, design_columns
+    from gammaswarm.sweep.records import task_tables
+
+    names = ("timeseries", "samples", "robots", "events", "trace")
+    for point in spec.points:
+        [(first, recs, _)] = run_records(point.params, reps=3, seed=5, point=point.index, first_rep=2,
+                                         samples=True, robots=True, events=True, trace=True)
+        res = build_result(point.params, recs, point=point.index, seed=5, first_rep=first)
+        extra = design_columns(spec, point.index)
+        for max_areas in (spec.max_areas, spec.max_areas + 2):
+            fast = task_tables(point.params, recs, point=point.index, seed=5, first_rep=first,
+                               record=names, max_areas=max_areas, extra=extra)
+            assert list(fast) == ["runs", *names]
+            for name in fast:
+                slow = conform_arrow(getattr(res, name), max_areas, None if name == "runs" else extra)
+                assert fast[name].equals(slow, check_metadata=True), (point.index, name, max_areas)
+    code = ("import sys; from gammaswarm.api import run_records; from gammaswarm.params import make_params; "
+            "from gammaswarm.sweep.records import task_tables; p = make_params({'n_robots': 5, 'max_ticks': 2000}); "
+            "[(f, recs, _)] = run_records(p, reps=2, samples=True, robots=True, events=True, trace=True); "
+            "t = task_tables(p, recs, point=0, seed=1, first_rep=f, record=('timeseries', 'samples', 'robots', "
+            "'events', 'trace'), max_areas=3, extra={'seed': 1, 'x': 'a', 'y': None, 'z': 1.5, 'b': True}); "
+            "print(t['runs'].num_rows, 'pandas' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["2", "False"]
+
+
 def test_dask_local_cluster_gives_the_same_runs(spec, serial, tmp_path):
     out = tmp_path / "out"
     run_sweep(spec.with_block(6), out, workers=1, scheduler="local")

@@ -44,7 +44,7 @@ def sweep(
 ) -> None:
     """Run every design point of a sweep file; results stream to Parquet under --out."""
     from ..system import usable_cores
-    from .dataset import count_tasks, summarize
+    from .dataset import count_tasks, summary_rows
     from .execute import SweepAborted, memory_plan, run_sweep
 
     from .spec import load_spec
@@ -73,7 +73,7 @@ def sweep(
         print(f"{spec.n_runs} runs in {sweep_dir.out}: too many to summarize here; read "
               f"{sweep_dir.out}/runs (docs/sweeps.md shows how)")
         return
-    _print_summary(spec, summarize(out_dir, spec), sweep_dir.out)
+    _print_summary(spec, summary_rows(out_dir, spec), sweep_dir.out)
 
 
 # --- progress ------------------------------------------------------------------------
@@ -216,13 +216,14 @@ def _print_table(make_table, title: str | None = None, caption: str | None = Non
     return console
 
 
-def _print_summary(spec, summary, out: Path) -> None:
+def _print_summary(spec, summary: list[dict], out: Path) -> None:
+    """``summary``: :func:`~gammaswarm.sweep.dataset.summary_rows`."""
     from rich import box
     from rich.table import Table
 
     from .spec import design_label, format_value
 
-    shown = summary.head(MAX_SUMMARY_ROWS)
+    shown = summary[:MAX_SUMMARY_ROWS]
 
     def make_table(split: bool) -> Table:
         table = Table(box=box.SIMPLE_HEAD, pad_edge=False)
@@ -231,7 +232,7 @@ def _print_summary(spec, summary, out: Path) -> None:
             table.add_column(key, overflow="fold")
         for header in ("runs", "accuracy", "end", "t/o", "events"):
             table.add_column(header, justify="right")
-        for _, row in shown.iterrows():
+        for row in shown:
             values = {k: row[k] for k in spec.design_keys}
             design = ([format_value(v) for v in values.values()] if split
                       else [design_label(values)] if values else [])
@@ -241,7 +242,7 @@ def _print_summary(spec, summary, out: Path) -> None:
         return table
 
     console = _print_table(
-        make_table, title=f"{len(summary)} design points, {int(summary['runs'].sum())} runs in {out}",
+        make_table, title=f"{len(summary)} design points, {sum(row['runs'] for row in summary)} runs in {out}",
         caption="accuracy: mean; end: median end tick; t/o: runs that hit max_ticks; "
                 "events: median events observed")
     if len(summary) > MAX_SUMMARY_ROWS:

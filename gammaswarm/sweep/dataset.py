@@ -28,16 +28,19 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ..result import (METADATA_KEY, TABLES, OutputError, atomic_write, check_writable, param_columns,
                       stage_table)
 from .spec import FORMAT, SweepSpec
 
+if TYPE_CHECKING:  # loaded by the functions that take or make DataFrames: a sweep's tasks do not
+    import pandas as pd
+
 __all__ = ["Task", "SweepDir", "plan_tasks", "iter_tasks", "count_tasks", "conform_table", "conform_arrow",
-           "design_columns", "summarize", "stage_task_files", "publish_task_files",
+           "design_columns", "summarize", "summary_rows", "stage_task_files", "publish_task_files",
            "write_task_files", "verify_task_file"]
 
 MANIFEST = "manifest.json"
@@ -45,7 +48,6 @@ SPEC_FILE = "sweep.toml"
 LOCK = ".lock"
 _TASK_FILE = re.compile(r"^task-p(\d+)-r(\d+)-r(\d+)\.parquet$")
 _FAMILY = re.compile(r"^(.+)_(\d+)$")
-STRING = pd.StringDtype("pyarrow")  # one string type in every file, empty or not
 
 
 @dataclass(frozen=True)
@@ -140,6 +142,8 @@ def conform_table(df: pd.DataFrame, max_areas: int, extra: dict | None = None) -
     nulls there), other integers ``int64``, strings one Arrow-backed string dtype, so
     every file of a table has the same Parquet schema.
     """
+    import pandas as pd
+
     n = len(df)
     families = {m.group(1) for c in df.columns
                 if (m := _FAMILY.match(c)) and f"{m.group(1)}_0" in df.columns}
@@ -251,6 +255,8 @@ def _kind_of(value) -> np.dtype:
 
 
 def _typed(series: pd.Series, kind, nullable: bool) -> pd.Series:
+    import pandas as pd
+
     series = series.reset_index(drop=True)
     if pd.api.types.is_bool_dtype(kind):
         return series.astype(bool)
@@ -259,7 +265,7 @@ def _typed(series: pd.Series, kind, nullable: bool) -> pd.Series:
         return series.astype("Int64" if extension else np.int64)
     if pd.api.types.is_float_dtype(kind):
         return series.astype(np.float64)
-    return series.astype(STRING)
+    return series.astype(pd.StringDtype("pyarrow"))  # one string type in every file, empty or not
 
 
 # --- the directory -----------------------------------------------------------------
@@ -568,29 +574,77 @@ class SweepDir:
                 self._lock_fd = None
 
 
-def summarize(out: str | os.PathLike, spec: SweepSpec) -> pd.DataFrame:
-    """One row per design point, from the runs dataset on disk (so a resumed sweep is
-    summarised whole): runs, mean accuracy (of the runs where it is defined), median end
-    tick, timeouts, median events observed; grouped in one pass (a sweep of 10^4 points
-    is summarised in a blink)."""
-    import pyarrow.dataset as ds
+SUMMARY_COLUMNS = ("runs", "accuracy_mean", "end_tick_median", "timeouts", "events_median")
 
-    from ..tables import DatasetError
 
+def _numbers(column) -> np.ndarray:
+    """An int64 or double Arrow column as float64 NumPy values, NaN where null (read from
+    its buffers: ``to_numpy`` loads pandas)."""
+    arr = column.combine_chunks() if hasattr(column, "combine_chunks") else column
+    n = len(arr)
+    if n == 0:
+        return np.zeros(0)
+    dtype = {"double": np.float64, "int64": np.int64, "int32": np.int32, "int16": np.int16,
+             "int8": np.int8}[str(arr.type)]
+    values = np.frombuffer(arr.buffers()[1], dtype=dtype, count=arr.offset + n)[arr.offset:].astype(np.float64)
+    if arr.null_count:
+        bits = np.unpackbits(np.frombuffer(arr.buffers()[0], dtype=np.uint8), bitorder="little")
+        values[~bits[arr.offset:arr.offset + n].astype(bool)] = np.nan
+    return values
+
+
+def summary_rows(out: str | os.PathLike, spec: SweepSpec) -> list[dict]:
+    """One dict per design point, in point order, from the runs dataset on disk (so a
+    resumed sweep is summarised whole): ``point``, its design values, runs, mean accuracy
+    (of the runs where it is defined), median end tick, timeouts, median events observed.
+    Five columns are read and grouped with Arrow and NumPy: no pandas (whose import
+    alone would raise the sweep's peak memory)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from ..tables import DatasetError, parquet_files
+
+    columns = ["point", "accuracy", "end_tick", "reason", "events_observed"]
+    folder = Path(out) / "runs"
     try:
-        runs = ds.dataset(Path(out) / "runs", format="parquet").to_table(
-            columns=["point", "accuracy", "end_tick", "reason", "events_observed"]).to_pandas()
+        parts = [pq.ParquetFile(path).read(columns=columns) for path in parquet_files(folder)]
     except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
-        raise DatasetError(f"cannot read {Path(out) / 'runs'}: {str(e).splitlines()[0]}") from None
-    by = runs.groupby("point", sort=True)
-    summary = pd.DataFrame({
-        "runs": by.size(),
-        "accuracy_mean": by["accuracy"].mean(),
-        "end_tick_median": by["end_tick"].median().astype(float),
-        "timeouts": (runs["reason"] == "timeout").groupby(runs["point"]).sum().astype(int),
-        "events_median": by["events_observed"].median().astype(float),
-    })
-    summary.index.name = "point"
-    for key in reversed(spec.design_keys):
-        summary.insert(0, key, [param_columns(spec.points[p].params)[key] for p in summary.index])
-    return summary.reset_index()
+        raise DatasetError(f"cannot read {folder}: {str(e).splitlines()[0]}") from None
+    if not parts:
+        return []
+    runs = pa.concat_tables(parts)
+    point = _numbers(runs.column("point")).astype(np.int64)
+    order = np.argsort(point, kind="stable")
+    point = point[order]
+    accuracy = _numbers(runs.column("accuracy"))[order]
+    end = _numbers(runs.column("end_tick"))[order]
+    events = _numbers(runs.column("events_observed"))[order]
+    reason = runs.column("reason").combine_chunks().dictionary_encode()
+    names = reason.dictionary.to_pylist()
+    codes = _numbers(reason.indices).astype(np.int64)
+    timeout = (codes == names.index("timeout"))[order] if "timeout" in names else np.zeros(len(point), bool)
+    starts = np.flatnonzero(np.r_[True, point[1:] != point[:-1]])
+    rows = []
+    for i, first in enumerate(starts):
+        last = starts[i + 1] if i + 1 < len(starts) else len(point)
+        p = int(point[first])
+        acc = accuracy[first:last]
+        acc = acc[~np.isnan(acc)]
+        cols = param_columns(spec.points[p].params)
+        rows.append({"point": p} | {k: cols[k] for k in spec.design_keys} | {
+            "runs": int(last - first),
+            "accuracy_mean": float(acc.mean()) if len(acc) else float("nan"),
+            "end_tick_median": float(np.median(end[first:last])),
+            "timeouts": int(timeout[first:last].sum()),
+            "events_median": float(np.median(events[first:last]))})
+    return rows
+
+
+def summarize(out: str | os.PathLike, spec: SweepSpec) -> pd.DataFrame:
+    """:func:`summary_rows` as a DataFrame: one row per design point (a sweep of 10^4
+    points is summarised in a blink)."""
+    import pandas as pd
+
+    rows = summary_rows(out, spec)
+    columns = ["point", *spec.design_keys, *SUMMARY_COLUMNS]
+    return pd.DataFrame(rows, columns=columns).astype({"point": np.int64, "runs": np.int64, "timeouts": np.int64})

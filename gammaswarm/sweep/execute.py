@@ -46,8 +46,7 @@ from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
 from ..system import usable_cores
-from .dataset import (SweepDir, Task, conform_arrow, count_tasks, design_columns, iter_tasks,
-                      stage_task_files)
+from .dataset import SweepDir, Task, count_tasks, design_columns, iter_tasks, stage_task_files
 from .spec import SweepSpec
 
 __all__ = ["TaskInput", "TaskOutput", "run_task", "run_tasks", "run_sweep", "task_inputs", "Reporter",
@@ -83,18 +82,27 @@ class TaskOutput:
 
 
 def run_task(inp: TaskInput) -> TaskOutput:
-    """Run one task; write its files to ``inp.out`` or return its tables."""
-    from ..api import simulate
+    """Run one task; write its files to ``inp.out`` or return its tables. The tables are
+    built as Arrow straight from the engine's records (``records.task_tables``: the
+    sweep's schema, no pandas), the same rows ``gammaswarm.simulate`` gives."""
+    import pyarrow as pa
+
+    from ..api import run_records
+    from .records import task_tables
 
     t0 = time.perf_counter()
     t = inp.task
-    res = simulate(inp.params, reps=t.reps, seed=inp.seed, point=t.point, first_rep=t.first_rep,
-                   samples="samples" in inp.record, robots="robots" in inp.record,
-                   events="events" in inp.record, trace="trace" in inp.record, engine=inp.engine)
-    tables = {"runs": conform_arrow(res.runs, inp.max_areas)}
-    for name in inp.record:
-        tables[name] = conform_arrow(getattr(res, name), inp.max_areas, inp.extra)
-    del res  # the DataFrames: only the Arrow tables are written (memory with tasks on threads)
+    parts = []
+    for first, recs, _ in run_records(inp.params, reps=t.reps, seed=inp.seed, point=t.point,
+                                      first_rep=t.first_rep, samples="samples" in inp.record,
+                                      robots="robots" in inp.record, events="events" in inp.record,
+                                      trace="trace" in inp.record, engine=inp.engine):
+        parts.append(task_tables(inp.params, recs, point=t.point, seed=inp.seed, first_rep=first,
+                                 record=inp.record, max_areas=inp.max_areas, extra=inp.extra))
+        del recs  # the records: only the Arrow tables are kept (memory with tasks on threads)
+    tables = parts[0] if len(parts) == 1 else {
+        name: pa.concat_tables([part[name] for part in parts]) for name in parts[0]}
+    del parts
     if inp.out is not None:
         staged = stage_task_files(Path(inp.out), t, tables, inp.spec_hash)
         return TaskOutput(t, None, time.perf_counter() - t0, staged)

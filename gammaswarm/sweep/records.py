@@ -1,0 +1,325 @@
+"""A task's tables in the sweep's schema, as Arrow tables built straight from the engine's
+records: no pandas DataFrame on the way (issue 24).
+
+``gammaswarm.simulate`` hands users pandas tables (``result.build_result``); a sweep
+writes Arrow tables in its own schema (``dataset.conform_table``: per-area columns padded
+with nulls to the sweep's most areas, nullable integers there, one string type, the
+design's columns after ``rep``). Going through pandas cost a small task more than its
+runs, and pandas alone ~40 MiB in every process of a sweep. :func:`task_tables` builds
+the same tables column by column from the :class:`~gammaswarm.result.RepRecord` list,
+with the schema metadata pyarrow's ``from_pandas`` would write (so ``pandas.read_parquet``
+gives back the same dtypes): the columns, their order, types, nulls and that metadata
+are those of ``conform_arrow(build_result(...).<table>, ...)``, which
+``tests/test_sweep_run.py`` checks table by table.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from functools import lru_cache
+
+import numpy as np
+import pyarrow as pa
+
+from ..outputs import RUN_COLUMNS
+from ..result import TRACE_PHASES, _computed_columns, param_columns, run_id
+
+__all__ = ["task_tables"]
+
+_FAMILY = re.compile(r"^(.+)_(\d+)$")
+
+# a column's kind: its pandas dtype before the sweep's schema is applied
+INT, NULLABLE, FLOAT, BOOL, STR = "int64", "Int64", "float64", "bool", "string"
+_ARROW = {INT: pa.int64(), NULLABLE: pa.int64(), FLOAT: pa.float64(), BOOL: pa.bool_(), STR: pa.large_string()}
+
+
+def _kind_of(value) -> str:
+    """The kind pandas gives a column of ``value`` repeated (``dataset._kind_of``)."""
+    if isinstance(value, (bool, np.bool_)):
+        return BOOL
+    if isinstance(value, (int, np.integer)):
+        return INT
+    if isinstance(value, (float, np.floating)):
+        return FLOAT
+    return STR
+
+
+# Arrays are assembled from NumPy buffers (``pa.Array.from_buffers``): ``pa.array`` and
+# ``pa.scalar`` ask pandas whether their argument is one of its types, which imports it.
+
+def _validity(valid: np.ndarray | None):
+    """A validity bitmap from a boolean array (None when every value is valid)."""
+    if valid is None or valid.all():
+        return None, 0
+    return pa.py_buffer(np.packbits(valid, bitorder="little")), int(len(valid) - np.count_nonzero(valid))
+
+
+def _indices(values: np.ndarray) -> pa.Array:
+    values = np.ascontiguousarray(values, dtype=np.int64)
+    return pa.Array.from_buffers(pa.int64(), len(values), [None, pa.py_buffer(values)])
+
+
+def _strings(values) -> pa.Array:
+    """A large_string array from a sequence of str (None: null)."""
+    encoded = [b"" if v is None else (v if isinstance(v, str) else str(v)).encode("utf-8") for v in values]
+    offsets = np.zeros(len(encoded) + 1, dtype=np.int64)
+    np.cumsum([len(b) for b in encoded], out=offsets[1:])
+    valid = np.fromiter((v is not None for v in values), dtype=bool, count=len(encoded))
+    bitmap, nulls = _validity(valid)
+    return pa.LargeStringArray.from_buffers(len(encoded), pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded)),
+                                            bitmap, nulls)
+
+
+def _array(kind: str, values, mask=None) -> pa.Array:
+    """An Arrow column of ``kind`` from a NumPy array or a list (NaN is null, as in
+    ``from_pandas``; ``mask`` marks nulls)."""
+    if kind == STR:
+        return _strings(values)
+    if kind == BOOL:
+        data = np.asarray(values, dtype=bool)
+        return pa.Array.from_buffers(pa.bool_(), len(data), [None, pa.py_buffer(np.packbits(data, bitorder="little"))])
+    if kind == FLOAT:
+        data = np.ascontiguousarray(values, dtype=np.float64)
+        valid = ~np.isnan(data)
+    else:
+        data = np.ascontiguousarray(values, dtype=np.int64)
+        valid = None if mask is None else ~np.asarray(mask, dtype=bool)
+    bitmap, nulls = _validity(valid)
+    return pa.Array.from_buffers(_ARROW[kind], len(data), [bitmap, pa.py_buffer(data)], nulls)
+
+
+def _constant(value, kind: str, n: int) -> pa.Array:
+    if kind == STR:
+        if value is None:
+            return pa.nulls(n, pa.large_string())
+        data = (value if isinstance(value, str) else str(value)).encode("utf-8")
+        offsets = np.arange(n + 1, dtype=np.int64) * len(data)
+        return pa.LargeStringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(data * n))
+    if kind == FLOAT:
+        return _array(FLOAT, np.full(n, value, dtype=np.float64))
+    if kind == BOOL:
+        return _array(BOOL, np.full(n, bool(value)))
+    return _array(INT, np.full(n, value, dtype=np.int64))
+
+
+def _ids(point: int, first_rep: int, lengths: np.ndarray) -> pa.Array:
+    """The run_id column: each repetition's id repeated over its rows."""
+    ids = _strings([run_id(point, first_rep + i) for i in range(len(lengths))])
+    return ids.take(_indices(np.repeat(np.arange(len(lengths), dtype=np.int64), lengths)))
+
+
+def _nullable_ints(values: list) -> pa.Array:
+    mask = [v is None for v in values]
+    return _array(NULLABLE, [0 if v is None else v for v in values], mask)
+
+
+@lru_cache(maxsize=None)
+def _pandas_version() -> str:
+    from importlib.metadata import version
+
+    return version("pandas")
+
+
+def _logical(arrow_type) -> str:
+    from pyarrow.pandas_compat import get_logical_type  # pure pyarrow: loads no pandas
+
+    return get_logical_type(arrow_type)
+
+
+def _schema(names: list[str], kinds: list[str]) -> pa.Schema:
+    """The schema ``pa.Table.from_pandas(df, preserve_index=False)`` gives a DataFrame of
+    these columns and dtypes, its ``pandas`` metadata included."""
+    columns = [{"name": name, "field_name": name, "pandas_type": _logical(_ARROW[kind]),
+                "numpy_type": kind, "metadata": None} for name, kind in zip(names, kinds)]
+    meta = {"index_columns": [], "column_indexes": [], "columns": columns, "attributes": {},
+            "creator": {"library": "pyarrow", "version": pa.__version__},
+            "pandas_version": _pandas_version()}
+    return pa.schema([pa.field(name, _ARROW[kind]) for name, kind in zip(names, kinds)],
+                     metadata={b"pandas": json.dumps(meta).encode("utf8")})
+
+
+_PLANS: dict = {}
+
+
+def _plan(columns: list, max_areas: int, extra: dict) -> tuple:
+    """What ``_conform`` does to columns of these names and kinds: per output column
+    ("col", input index, arrow type to cast to or None), ("pad", arrow type), ("false",)
+    or ("extra", key, kind); and the output schema. The same for every task of a design
+    point (and mostly of a sweep), so made once."""
+    present = {name: (i, kind) for i, (name, kind, _) in enumerate(columns)}
+    families = {m.group(1) for name in present
+                if (m := _FAMILY.match(name)) and f"{m.group(1)}_0" in present}
+    names: list[str] = []
+    kinds: list[str] = []
+    ops: list[tuple] = []
+    for i, (name, kind, arr) in enumerate(columns):
+        m = _FAMILY.match(name)
+        if m and m.group(1) in families:
+            if m.group(2) != "0":
+                continue
+            kind = NULLABLE if kind in (INT, NULLABLE) else kind
+            for k in range(max_areas):
+                member = f"{m.group(1)}_{k}"
+                names.append(member)
+                kinds.append(kind)
+                if member in present:
+                    j = present[member][0]
+                    same = columns[j][2].type == _ARROW[kind]
+                    ops.append(("col", j, None if same else _ARROW[kind]))
+                elif kind == BOOL:  # conform_table's astype(bool) of a missing value
+                    ops.append(("false",))
+                else:
+                    ops.append(("pad", _ARROW[kind]))
+        else:
+            names.append(name)
+            kinds.append(kind)
+            ops.append(("col", i, None))
+        if name == "rep" and extra:
+            for key, value in extra.items():
+                if key not in present:
+                    names.append(key)
+                    kinds.append(_kind_of(value))
+                    ops.append(("extra", key, kinds[-1]))
+    return tuple(ops), _schema(names, kinds)
+
+
+def _conform(columns: list[tuple[str, str, pa.Array]], n: int, max_areas: int, extra: dict) -> pa.Table:
+    """``dataset.conform_table`` then ``from_pandas``, on Arrow columns of known kinds:
+    per-area families (``x_0``, ``x_1``, ...) padded to ``max_areas`` and nullable,
+    ``extra`` constant columns after ``rep``."""
+    key = (tuple((name, kind, arr.type) for name, kind, arr in columns), max_areas,
+           tuple((k, _kind_of(v)) for k, v in extra.items()))
+    plan = _PLANS.get(key)
+    if plan is None:
+        if len(_PLANS) >= 1024:
+            _PLANS.clear()
+        plan = _PLANS[key] = _plan(columns, max_areas, extra)
+    ops, schema = plan
+    arrays = []
+    for op in ops:
+        how = op[0]
+        if how == "col":
+            arr = columns[op[1]][2]
+            arrays.append(arr if op[2] is None else arr.cast(op[2]))
+        elif how == "pad":
+            arrays.append(pa.nulls(n, op[1]))
+        elif how == "false":
+            arrays.append(_array(BOOL, np.zeros(n, dtype=bool)))
+        else:
+            arrays.append(_constant(extra[op[1]], op[2], n))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _runs(params, point: int, seed: int, first_rep: int, recs: list) -> tuple[list, int]:
+    """The columns of ``result._runs_table``, in its order, with their kinds."""
+    n = len(recs)
+    cols = [("run_id", STR, _strings([run_id(point, first_rep + i) for i in range(n)])),
+            ("point", INT, _constant(point, INT, n)),
+            ("rep", INT, _array(INT, np.arange(first_rep, first_rep + n, dtype=np.int64))),
+            ("seed", INT, _constant(seed, INT, n))]
+    for name, value in param_columns(params).items():
+        kind = _kind_of(value)
+        cols.append((name, kind, _constant(value, kind, n)))
+    computed = [_computed_columns(params, r) for r in recs]
+    for c in RUN_COLUMNS:
+        if not c.source:
+            values = [d[c.name] for d in computed]
+        elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
+            values = [v if (v := int(getattr(r, c.source))) >= 0 else None for r in recs]
+        else:
+            values = [int(getattr(r, c.source)) for r in recs]
+        kind = {"int64": INT, "Int64": NULLABLE, "float64": FLOAT, "str": STR}[c.dtype]
+        if c.per_area:
+            for k in range(params.n_areas):
+                cols.append((f"{c.name}_{k}", kind, _array(kind, [v[k] for v in values])))
+        elif kind == NULLABLE:
+            cols.append((c.name, kind, _nullable_ints(values)))
+        else:
+            cols.append((c.name, kind, _array(kind, values)))
+    return cols, n
+
+
+def _stacked(point: int, first_rep: int, lengths, parts: list[tuple[str, str, list]]) -> tuple[list, int]:
+    """``result._stack``: run_id, point, rep, then each column's per-repetition arrays
+    concatenated."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    n = int(lengths.sum())
+    reps = np.arange(first_rep, first_rep + len(lengths), dtype=np.int64)
+    cols = [("run_id", STR, _ids(point, first_rep, lengths)), ("point", INT, _constant(point, INT, n)),
+            ("rep", INT, _array(INT, np.repeat(reps, lengths)))]
+    dtypes = {INT: np.int64, FLOAT: np.float64, BOOL: bool}
+    for name, kind, arrays in parts:
+        values = np.concatenate(arrays).astype(dtypes[kind], copy=False) if arrays else np.zeros(0, dtypes[kind])
+        cols.append((name, kind, _array(kind, values)))
+    return cols, n
+
+
+def _timeseries(params, point: int, first_rep: int, recs: list):
+    K = params.n_areas
+    counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
+    parts = [("tick", INT, [r.ts_tick for r in recs]), ("n_undecided", INT, [c[:, K] for c in counts])]
+    parts += [(f"n_{k}", INT, [c[:, k] for c in counts]) for k in range(K)]
+    parts += [("events", INT, [r.ts_events for r in recs]),
+              ("n_lost", INT, [r.ts_lost if r.ts_lost is not None else np.zeros(len(r.ts_tick), np.int64)
+                               for r in recs])]
+    return _stacked(point, first_rep, [len(r.ts_tick) for r in recs], parts)
+
+
+def _samples(point: int, first_rep: int, recs: list):
+    parts = [(name, kind, [r.samples[name] for r in recs]) for name, kind in (
+        ("robot", INT), ("area", INT), ("tick", INT), ("x", FLOAT), ("from_arrival", BOOL))]
+    return _stacked(point, first_rep, [len(r.samples["tick"]) for r in recs], parts)
+
+
+def _events(point: int, seed: int, first_rep: int, recs: list):
+    parts = [(name, INT, [r.events[name] for r in recs]) for name in ("tick", "area", "watchers")]
+    cols, n = _stacked(point, first_rep, [len(r.events["tick"]) for r in recs], parts)
+    cols.insert(3, ("seed", INT, _constant(seed, INT, n)))
+    return cols, n
+
+
+def _trace(point: int, first_rep: int, recs: list):
+    names = ("tick", "robot", "phase", "area", "opinion")
+    parts = [(name, INT, [r.trace[name] for r in recs]) for name in names]
+    cols, n = _stacked(point, first_rep, [len(r.trace["tick"]) for r in recs], parts)
+    i = [c[0] for c in cols].index("phase")
+    cols[i] = ("phase", STR, _strings(TRACE_PHASES).take(cols[i][2]))
+    return cols, n
+
+
+def _robots(params, point: int, first_rep: int, recs: list):
+    K, N = params.n_areas, params.n_robots
+    parts = [("robot", INT, [np.arange(N)] * len(recs)), ("opinion", INT, [r.robots["opinion"] for r in recs])]
+    for name, kind in (("a", FLOAT), ("b", FLOAT), ("events", INT), ("visits", INT)):
+        arrs = [np.asarray(r.robots[name]).reshape(N, K) for r in recs]
+        parts += [(f"{name}_{k}", kind, [a[:, k] for a in arrs]) for k in range(K)]
+    cols, n = _stacked(point, first_rep, [N] * len(recs), parts)
+    lost = np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
+                           for r in recs]) if recs else np.zeros(0, np.int64)
+    cols.append(("lost_tick", NULLABLE, _array(NULLABLE, lost, lost < 0)))  # null while the robot lives
+    return cols, n
+
+
+def task_tables(params, recs: list, *, point: int, seed: int, first_rep: int, record: tuple,
+                max_areas: int, extra: dict) -> dict[str, pa.Table]:
+    """``{"runs": ..., <each table of record>: ...}`` for the repetitions ``recs`` (from
+    ``first_rep`` on) of design point ``point``, each an Arrow table in the sweep's schema:
+    what ``conform_arrow`` makes of ``build_result``'s DataFrames."""
+    cols, n = _runs(params, point, seed, first_rep, recs)
+    out = {"runs": _conform(cols, n, max_areas, {})}
+    for name in record:
+        if name == "timeseries":
+            cols, n = _timeseries(params, point, first_rep, recs)
+        elif name == "samples":
+            cols, n = _samples(point, first_rep, recs)
+        elif name == "robots":
+            cols, n = _robots(params, point, first_rep, recs)
+        elif name == "events":
+            cols, n = _events(point, seed, first_rep, recs)
+        elif name == "trace":
+            cols, n = _trace(point, first_rep, recs)
+        else:
+            raise ValueError(f"unknown table {name!r}")
+        out[name] = _conform(cols, n, max_areas, extra)
+    return out
