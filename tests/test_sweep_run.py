@@ -101,19 +101,27 @@ def test_tables_built_from_the_records_are_those_of_the_pandas_path(spec):
     from gammaswarm.sweep.dataset import conform_arrow, design_columns
     from gammaswarm.sweep.records import task_tables
 
-    names = ("timeseries", "samples", "robots", "events", "trace")
-    for point in spec.points:
-        [(first, recs, _)] = run_records(point.params, reps=3, seed=5, point=point.index, first_rep=2,
-                                         samples=True, robots=True, events=True, trace=True)
-        res = build_result(point.params, recs, point=point.index, seed=5, first_rep=first)
-        extra = design_columns(spec, point.index)
-        for max_areas in (spec.max_areas, spec.max_areas + 2):
-            fast = task_tables(point.params, recs, point=point.index, seed=5, first_rep=first,
+    from gammaswarm.params import make_params
+    from scenarios import SCENARIOS
+
+    # the sweep's points, then every agreement scenario (each feature's columns), short and
+    # on the reference twin (its records are the engine's; no loop to compile), no trace
+    cases = [(p.index, p.params, design_columns(spec, p.index), "fast") for p in spec.points]
+    cases += [(7, make_params(s | {"max_ticks": min(s["max_ticks"], 10_000)}), {"seed": 5, "case": name},
+               "reference") for name, s in SCENARIOS.items()]
+    for point, params, extra, engine in cases:
+        trace = engine == "fast"
+        names = ("timeseries", "samples", "robots", "events") + (("trace",) if trace else ())
+        [(first, recs, _)] = run_records(params, reps=2, seed=5, point=point, first_rep=2, engine=engine,
+                                         samples=True, robots=True, events=True, trace=trace)
+        res = build_result(params, recs, point=point, seed=5, first_rep=first)
+        for max_areas in (params.n_areas, params.n_areas + 2):
+            fast = task_tables(params, recs, point=point, seed=5, first_rep=first,
                                record=names, max_areas=max_areas, extra=extra)
             assert list(fast) == ["runs", *names]
             for name in fast:
                 slow = conform_arrow(getattr(res, name), max_areas, None if name == "runs" else extra)
-                assert fast[name].equals(slow, check_metadata=True), (point.index, name, max_areas)
+                assert fast[name].equals(slow, check_metadata=True), (point, extra, name, max_areas)
     code = ("import sys; from gammaswarm.api import run_records; from gammaswarm.params import make_params; "
             "from gammaswarm.sweep.records import task_tables; p = make_params({'n_robots': 5, 'max_ticks': 2000}); "
             "[(f, recs, _)] = run_records(p, reps=2, samples=True, robots=True, events=True, trace=True); "

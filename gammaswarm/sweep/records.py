@@ -10,7 +10,8 @@ the same tables column by column from the :class:`~gammaswarm.result.RepRecord` 
 with the schema metadata pyarrow's ``from_pandas`` would write (so ``pandas.read_parquet``
 gives back the same dtypes): the columns, their order, types, nulls and that metadata
 are those of ``conform_arrow(build_result(...).<table>, ...)``, which
-``tests/test_sweep_run.py`` checks table by table.
+``tests/test_sweep_run.py`` checks table by table, for every scenario of
+``tests/scenarios.py``. A change to the tables of ``result.py`` needs its twin here.
 """
 
 from __future__ import annotations
@@ -267,13 +268,17 @@ def _timeseries(params, point: int, first_rep: int, recs: list):
 
 
 def _samples(point: int, first_rep: int, recs: list):
+    cue = bool(recs) and "cue" in recs[0].samples  # with cues (cue_rates) a "cue" column after "area"
     parts = [(name, kind, [r.samples[name] for r in recs]) for name, kind in (
-        ("robot", INT), ("area", INT), ("tick", INT), ("x", FLOAT), ("from_arrival", BOOL))]
+        ("robot", INT), ("area", INT)) + ((("cue", INT),) if cue else ()) + (
+        ("tick", INT), ("x", FLOAT), ("from_arrival", BOOL))]
     return _stacked(point, first_rep, [len(r.samples["tick"]) for r in recs], parts)
 
 
 def _events(point: int, seed: int, first_rep: int, recs: list):
-    parts = [(name, INT, [r.events[name] for r in recs]) for name in ("tick", "area", "watchers")]
+    cue = bool(recs) and "cue" in recs[0].events  # with cues (cue_rates): the event's cue
+    parts = [(name, INT, [r.events[name] for r in recs])
+             for name in ("tick", "area") + (("cue",) if cue else ()) + ("watchers",)]
     cols, n = _stacked(point, first_rep, [len(r.events["tick"]) for r in recs], parts)
     cols.insert(3, ("seed", INT, _constant(seed, INT, n)))
     return cols, n
@@ -291,9 +296,13 @@ def _trace(point: int, first_rep: int, recs: list):
 def _robots(params, point: int, first_rep: int, recs: list):
     K, N = params.n_areas, params.n_robots
     parts = [("robot", INT, [np.arange(N)] * len(recs)), ("opinion", INT, [r.robots["opinion"] for r in recs])]
+    C = params.n_cues if params.cues else 1
     for name, kind in (("a", FLOAT), ("b", FLOAT), ("events", INT), ("visits", INT)):
-        arrs = [np.asarray(r.robots[name]).reshape(N, K) for r in recs]
-        parts += [(f"{name}_{k}", kind, [a[:, k] for a in arrs]) for k in range(K)]
+        # with cues the belief is per (area, cue): a_<k>_<c>, b_<k>_<c>
+        per = C if name in ("a", "b") else 1
+        arrs = [np.asarray(r.robots[name]).reshape(N, K * per) for r in recs]
+        parts += [(f"{name}_{k}" if per == 1 else f"{name}_{k}_{c}", kind, [a[:, k * per + c] for a in arrs])
+                  for k in range(K) for c in range(per)]
     cols, n = _stacked(point, first_rep, [N] * len(recs), parts)
     lost = np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
                            for r in recs]) if recs else np.zeros(0, np.int64)
