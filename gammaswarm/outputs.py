@@ -51,7 +51,8 @@ RUN_OUTPUTS = (
 
 
 class RunColumn(NamedTuple):
-    """A column of the runs table (``<name>_<k>``, one per area, if ``per_area``)."""
+    """A column of the runs table (``<name>_<k>``, one per area, if ``per_area``; one per
+    option, if ``per_option``: the paths under ``paths``, else the areas)."""
 
     name: str
     dtype: str          # pandas dtype: "int64", "Int64" (null where the source is < 0),
@@ -59,23 +60,27 @@ class RunColumn(NamedTuple):
     help: str
     per_area: bool = False
     source: str = ""    # the RunOutput (or RepRecord field) it is; "": computed in result.py
+    per_option: bool = False
 
 
 #: the runs table's columns after the parameters (result.param_columns), in order
 RUN_COLUMNS = (
     RunColumn("end_tick", "int64", "tick the run ended", source="end_tick"),
     RunColumn("reason", "str", "consensus, opinion, timeout (max_ticks reached) or extinct"),
-    RunColumn("correct_area", "int64", "the safest area under the rates in force at the end (-1: a tie)"),
-    RunColumn("correct_area_initial", "int64", "the safest area under the rates at tick 0"),
+    RunColumn("correct_area", "int64", "the safest option (area, or path under paths) under the rates in "
+              "force at the end (-1: a tie)"),
+    RunColumn("correct_area_initial", "int64", "the safest option under the rates at tick 0"),
     RunColumn("last_change_tick", "Int64", "tick of the last rate change by the end (null: none)"),
     RunColumn("accuracy", "float64", "fraction of the survivors whose opinion is correct_area"),
     RunColumn("frac_undecided", "float64", "fraction of the survivors undecided"),
-    RunColumn("frac", "float64", "fraction of the survivors of each opinion", per_area=True),
+    RunColumn("frac", "float64", "fraction of the survivors of each opinion (per option)", per_option=True),
     RunColumn("events_observed", "int64", "events perceived, summed over robots", source="events_observed"),
     RunColumn("events_exposed", "int64", "real events robots were measuring during",
               source="events_exposed"),
     RunColumn("visits", "int64", "visits completed per area, summed over robots", per_area=True),
     RunColumn("samples", "int64", "samples taken per area, summed over robots", per_area=True),
+    RunColumn("option_visits", "int64", "visits completed per option (a path's once its last segment is "
+              "measured), summed over robots; without paths the same as visits", per_option=True),
     RunColumn("all_decided_tick", "Int64", "first tick no robot was undecided (null: never)",
               source="all_decided_tick"),
     RunColumn("mean_t_obs", "float64", "mean t_obs (sum_t_obs / n_t_obs)"),
@@ -89,9 +94,12 @@ RUN_COLUMNS = (
 )
 
 
-def run_column_names(n_areas: int) -> list[str]:
-    """The names of :data:`RUN_COLUMNS` for ``n_areas`` areas, in order."""
+def run_column_names(n_areas: int, n_options: int | None = None) -> list[str]:
+    """The names of :data:`RUN_COLUMNS` for ``n_areas`` areas and ``n_options`` options
+    (default: the areas), in order."""
+    n_options = n_areas if n_options is None else n_options
     names = []
     for c in RUN_COLUMNS:
-        names += [f"{c.name}_{k}" for k in range(n_areas)] if c.per_area else [c.name]
+        n = n_areas if c.per_area else n_options if c.per_option else 0
+        names += [f"{c.name}_{k}" for k in range(n)] if n else [c.name]
     return names

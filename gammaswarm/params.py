@@ -64,8 +64,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 #: ``<column>_<k>`` columns); ``schedule`` a list of rows ``[tick, value_0 .. value_{K-1}]``
 #: (a JSON column); ``rows`` a list of equally long rows of numbers, one per area
 #: (``cue_rates``; a JSON column); ``list`` a list of numbers of any length (``cue_weights``;
-#: a JSON column).
-SHAPES = ("scalar", "per_area", "schedule", "rows", "list")
+#: a JSON column); ``paths`` a list of paths, each a list of area indices (a JSON column).
+SHAPES = ("scalar", "per_area", "schedule", "rows", "list", "paths")
 
 #: the kinds of loop switch (``loop`` metadata; engine/specialise.py). The engine compiles
 #: one run loop per controller and per on/off state of each other group: a group whose
@@ -137,6 +137,9 @@ class Params:
     cue_weights: tuple = _p((), "one weight in [1e-6, 1e6] per cue: an area's hazard is sum_c "
                             "cue_weights[c] * rate_c, its argmin is correct; [] for all 1", shape="list",
                             lo=1e-6, hi=1e6, loop="composite", off=())
+    paths: tuple = _p((), "options that are paths over the areas (segments): a list of paths, each a "
+                      "list of area indices measured in that order; [] (default): every area is its "
+                      "own option (docs/model.md, \"Paths\")", shape="paths", loop="composite", off=())
     n_robots: int = _p(50, "swarm size N", lo=1)
     # --- the hazard world (gammaswarm/engine/world.py) ---------------------------
     hazard: str = _p("poisson", "hazard process of each area: poisson, or weibull renewal gaps",
@@ -259,6 +262,25 @@ class Params:
         return tuple(math.fsum(w * x for w, x in zip(self.weights, row)) for row in rows)
 
     @property
+    def n_options(self) -> int:
+        """What robots vote on, hold opinions about and are scored on: the paths, or (no
+        ``paths``) the areas."""
+        return len(self.paths) if self.paths else self.n_areas
+
+    @property
+    def options(self) -> tuple:
+        """Every option's segments (areas), in visiting order: ``paths``, or each area alone."""
+        return self.paths if self.paths else tuple((k,) for k in range(self.n_areas))
+
+    def correct_option_at(self, tick: int) -> int:
+        """The option of least true hazard at ``tick`` (a path's: the sum of its segments'
+        rates), or -1 when the least is tied; without ``paths`` correct_area_of those rates."""
+        rates = self.rates_at(tick)
+        if not self.paths:  # with cues: the weighted hazards (rate_changes are refused with cues)
+            return correct_area_of(rates) if self.rate_changes else self.correct_area
+        return correct_area_of([sum(rates[k] for k in path) for path in self.paths])
+
+    @property
     def correct_area(self) -> int:
         """Index of the unique safest area under ``rates`` (the rates at tick 0), or -1
         when the lowest rate is tied; with cues, of the lowest weighted hazard
@@ -281,7 +303,7 @@ class Params:
         for name, f in PARAMETERS.items():
             if f.metadata["shape"] == "per_area":
                 d[name] = list(d[name])
-            elif f.metadata["shape"] in ("schedule", "rows"):
+            elif f.metadata["shape"] in ("schedule", "rows", "paths"):
                 d[name] = [list(row) for row in d[name]]
             elif f.metadata["shape"] == "list":
                 d[name] = list(d[name])
@@ -329,6 +351,8 @@ def _type_name(f: dataclasses.Field) -> str:
         return "list of [rate_0, ..] rows, one per area"
     if shape == "list":
         return "list of floats"
+    if shape == "paths":
+        return "list of lists of area indices"
     return {int: "int", float: "float", bool: "bool", str: "string"}.get(
         type(_DEFAULTS[f.name]), "value")
 
@@ -427,6 +451,22 @@ def _rows(name: str, value: Any) -> tuple:
     return tuple(rows)
 
 
+def _paths(name: str, value: Any) -> tuple:
+    """A list of paths, each a non-empty list of whole area indices >= 0. Which areas
+    exist, repeats and duplicates are checked in :func:`_check_paths`."""
+    out = []
+    for path in _list(name, value, "a list of paths, each a list of area indices"):
+        path = _list(name, path, "a list of paths, each a list of area indices")
+        if not path:
+            raise ConfigError(f"{name}: a path needs at least one area, got []")
+        for k in path:
+            if isinstance(k, bool) or not isinstance(k, (int, float)) or not _finite(k) \
+                    or not float(k).is_integer() or k < 0:
+                raise ConfigError(f"{name}: area indices must be whole numbers >= 0, got {_show(k)}")
+        out.append(tuple(int(k) for k in path))
+    return tuple(out)
+
+
 def _bounded(name: str, value: Any, meta: Mapping) -> Any:
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
@@ -453,6 +493,8 @@ def _coerce(name: str, value: Any) -> Any:
             if not meta["lo"] <= x <= meta["hi"]:
                 raise ConfigError(f"{name}: weights must be in [{meta['lo']:g}, {meta['hi']:g}], got {_show(x)}")
         return out
+    if meta["shape"] == "paths":
+        return _paths(name, value)
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
@@ -534,6 +576,7 @@ def make_params(overrides: Mapping[str, Any] | None = None, **kw: Any) -> Params
     elif env == "custom" and "rates" not in values:
         raise ConfigError("env = custom needs explicit rates")
     layered["rates"] = tuple(layered["rates"])
+    layered["paths"] = tuple(tuple(path) for path in layered["paths"])
     p = Params(**layered)
     if p.base_events_lo > p.base_events_hi:
         raise ConfigError(f"base_events_lo ({p.base_events_lo}) must not exceed base_events_hi "
@@ -570,9 +613,47 @@ def _check_world(p: Params) -> None:
         if len(row) != K + 1:
             raise ConfigError(f"rate_changes: row {list(row)} has {len(row) - 1} rates; "
                               f"rates has {K} areas")
+    _check_paths(p)
     _check_prior(p)
     from .budget import check_work
     check_work(p)
+
+
+def _check_paths(p: Params) -> None:
+    """``paths`` (docs/model.md, "Paths"): at least two, over existing areas, no area twice
+    on a path, no two paths over the same areas, every area on some path; and the
+    extensions paths do not support refused (each in one line)."""
+    if not p.paths:
+        return
+    K = p.n_areas
+    if len(p.paths) < 2:
+        raise ConfigError(f"paths: needs at least two paths, got {len(p.paths)}")
+    seen = {}
+    for j, path in enumerate(p.paths):
+        for k in path:
+            if k >= K:
+                raise ConfigError(f"paths: path {j} {list(path)} has area {k}; rates has {K} areas "
+                                  f"(0..{K - 1})")
+        if len(set(path)) != len(path):
+            raise ConfigError(f"paths: path {j} {list(path)} holds an area more than once")
+        key = frozenset(path)
+        if key in seen:
+            raise ConfigError(f"paths: paths {seen[key]} and {j} are over the same areas "
+                              f"{sorted(key)} (a duplicate path)")
+        seen[key] = j
+    unused = sorted(set(range(K)) - {k for path in p.paths for k in path})
+    if unused:
+        raise ConfigError(f"paths: area {unused[0]} is on no path (every area must be a segment of "
+                          f"some path)")
+    refused = [("multi-cue areas (cue_rates, cue_weights)", p.cues),
+               ("rate_changes", bool(p.rate_changes)), ("target_rule = info_gain", p.target_rule != "vote"),
+               ("skip_margin", p.skip_margin > 0), ("explore_visits", p.explore_visits > 0)]
+    if ALGORITHMS[p.algorithm].controller == "baseline":
+        refused.append(("feedback_prob/feedback_delay with the baseline",
+                        p.feedback_prob < 1.0 or p.feedback_delay > 0))
+    for what, on in refused:
+        if on:
+            raise ConfigError(f"paths: {what} is not supported with paths (docs/model.md, \"Paths\")")
 
 
 #: the prior's credible interval must end within [TINY_QUANTILE, 1 / TINY_QUANTILE] of

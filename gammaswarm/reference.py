@@ -64,7 +64,7 @@ IMPLEMENTS = frozenset({
     "share_weight", "damage_prob", "failure_rate", "share_rule", "target_rule", "skip_margin",
     "base_t_obs", "base_timer", "base_balance", "base_min_visits", "base_window", "base_events_lo",
     "base_events_hi", "base_rule", "termination", "max_ticks", "record_every",
-    "explore_visits", "feedback_prob", "feedback_delay", "cue_rates", "cue_weights",
+    "explore_visits", "feedback_prob", "feedback_delay", "cue_rates", "cue_weights", "paths",
 })
 REFUSES: frozenset = frozenset()
 NESTING, LEAVING, MEASURING, RETURNING, LOST = 0, 1, 2, 3, 4
@@ -112,6 +112,32 @@ def matched_interval(a: list, b: list, weights: list, level: float) -> tuple[flo
     InvGamma(shape m^2/v, scale m/v)."""
     shape, rate = matched_gamma(a, b, weights)
     return credible_interval(shape, rate, level)
+
+
+def path_intervals(a: list, b: list, options: tuple, level: float) -> tuple[list, list]:
+    """Each option's interval (docs/model.md, "Paths"): a one-segment path's is its
+    segment's own; a longer path's the moment-matched one over its segments, weights 1."""
+    los, his = [], []
+    for path in options:
+        if len(path) == 1:
+            lo, hi = credible_interval(a[path[0]], b[path[0]], level)
+        else:
+            lo, hi = matched_interval([a[k] for k in path], [b[k] for k in path], [1.0] * len(path),
+                                      level)
+        los.append(lo)
+        his.append(hi)
+    return los, his
+
+
+def path_opinion(a: list, b: list, options: tuple, level: float) -> int:
+    """The path whose interval's lower end exceeds every other path's upper end, or
+    UNDECIDED."""
+    los, his = path_intervals(a, b, options, level)
+    P = len(options)
+    for p in range(P):
+        if all(los[p] > his[q] for q in range(P) if q != p):
+            return p
+    return UNDECIDED
 
 
 def opinion_from_belief(a: list, b: list, level: float) -> int:
@@ -409,7 +435,8 @@ class Senses:
 class Robot:
     __slots__ = ("idx", "state", "start", "end", "target", "t_obs", "opinion", "bcast", "heard",
                  "belief", "events", "visits", "visit_events", "T", "last_visits", "area_visits",
-                 "from_vote", "lost", "explore_start", "known", "fb_lost", "pending", "cue_events")
+                 "from_vote", "lost", "explore_start", "known", "fb_lost", "pending", "cue_events",
+                 "path", "seg_pos", "path_n", "opt_visits")
 
     def __init__(self, idx: int, K: int, p: Params, first_stay: int, baseline: bool):
         self.idx = idx
@@ -431,12 +458,17 @@ class Robot:
         self.known = [0] * K            # samples of the measurements applied (warm-up, skip)
         self.fb_lost = False            # feedback_prob: this visit's measurement is lost
         self.pending = deque()          # feedback_delay: (due, area, xs, n, t_obs) per visit
+        O = p.n_options                 # paths: the options are the paths
+        self.path = -1                  # the option (path) being visited
+        self.seg_pos = 0                # position on it of the segment target
+        self.path_n = 0                 # events of this path visit so far (baseline)
+        self.opt_visits = [0] * O       # own completed visits per option
         if baseline:
             self.belief = None
-            # observation timer: one for all areas (base_timer shared), or one per area
-            self.T = [float(p.base_t_obs)] * (K if p.base_timer == "per_area" else 1)
-            self.last_visits = deque(maxlen=p.base_window)          # n of last visits, any area
-            self.area_visits = [deque(maxlen=p.base_window) for _ in range(K)]  # (n, t_obs)
+            # observation timer: one for all options (base_timer shared), or one per option
+            self.T = [float(p.base_t_obs)] * (O if p.base_timer == "per_area" else 1)
+            self.last_visits = deque(maxlen=p.base_window)          # n of last visits, any option
+            self.area_visits = [deque(maxlen=p.base_window) for _ in range(O)]  # (n, t_obs)
         else:
             # one belief per area, or with cues per (area k, cue c), at k * n_cues + c
             units = K * p.n_cues if p.cues else K
@@ -509,6 +541,11 @@ class RefState:
         return self.p.n_areas
 
     @property
+    def O(self) -> int:
+        """Options: the areas, or the paths."""
+        return self.p.n_options
+
+    @property
     def N(self) -> int:
         return self.p.n_robots
 
@@ -549,10 +586,10 @@ def new_state(p: Params, rng: np.random.Generator, world: World | None, senses: 
 
 def counts_now(s: RefState) -> list:
     """Robots per opinion (last: undecided), survivors only."""
-    c = [0] * (s.K + 1)
+    c = [0] * (s.O + 1)
     for r in s.bots:
         if r.lost < 0:
-            c[r.opinion if r.opinion >= 0 else s.K] += 1
+            c[r.opinion if r.opinion >= 0 else s.O] += 1
     return c
 
 
@@ -580,6 +617,9 @@ def recompute_opinion(s: RefState, r: Robot) -> None:
     if s.p.cues:
         los, his = intervals(s, r, s.p.separation_level)
         separated = opinion_from_intervals(los, his)
+    elif s.p.paths:
+        a, b = r.ab()
+        separated = path_opinion(a, b, s.p.paths, s.p.separation_level)
     else:
         a, b = r.ab()
         separated = opinion_from_belief(a, b, s.p.separation_level)
@@ -627,7 +667,10 @@ def opinion_from_intervals(los: list, his: list) -> int:
 
 def dissemination_time(s: RefState, r: Robot) -> int:
     p = s.p
-    los, his = intervals(s, r)
+    if p.paths:  # the paths' intervals
+        los, his = path_intervals(*r.ab(), p.paths, p.ci_level)
+    else:
+        los, his = intervals(s, r)
     widths = [hi - lo for lo, hi in zip(los, his)]
     if p.diss_width == "opinion" and r.opinion >= 0:
         width = widths[r.opinion]
@@ -657,6 +700,9 @@ def leave_nest(s: RefState, r: Robot, t: int) -> None:
         r.target = explore_target(s, r)
     else:
         r.target = baseline_target(s, r) if s.baseline else dmmd_target(s, r)
+    if p.paths:  # the path chosen; its first segment is the target
+        r.path, r.seg_pos, r.path_n = r.target, 0, 0
+        r.target = p.paths[r.path][0]
     r.heard = {}
     put(s, r, LEAVING, t, p.travel_ticks)
 
@@ -678,19 +724,23 @@ def explore_target(s: RefState, r: Robot) -> int:
 def baseline_target(s: RefState, r: Robot) -> int:
     """Uniform, unless the robot's visit counts differ by more than base_balance: then
     uniform over its least-visited areas."""
-    K = s.K
-    lo_v, hi_v = min(r.visits), max(r.visits)
+    K = s.O
+    visits = r.opt_visits if s.p.paths else r.visits
+    lo_v, hi_v = min(visits), max(visits)
     if hi_v - lo_v > s.p.base_balance:
-        return s.rnd.choice([k for k in range(K) if r.visits[k] == lo_v])
+        return s.rnd.choice([k for k in range(K) if visits[k] == lo_v])
     return s.rnd.index(K)
 
 
 def dmmd_target(s: RefState, r: Robot) -> int:
     """Warm-up (the least-sampled areas), else the vote over the heard ballots (with
     message_loss, vote_adopt and target_rule)."""
-    p, K, rnd = s.p, s.K, s.rnd
+    p, K, rnd = s.p, s.O, s.rnd
     fewest = min(r.known)
     if fewest < p.warmup_samples:
+        if p.paths:  # the paths whose least-sampled segment has the fewest samples
+            least = [min(r.known[k] for k in path) for path in p.paths]
+            return rnd.choice([j for j in range(K) if least[j] == min(least)])
         return rnd.choice([k for k in range(K) if r.known[k] == fewest])
     ballots = [r.heard[j] for j in sorted(r.heard) if r.heard[j] >= 0]
     if p.message_loss > 0.0:
@@ -721,13 +771,26 @@ def end_visit(s: RefState, r: Robot, t: int) -> None:
     if s.visit_log is not None:
         s.visit_log.append((r.idx, k, r.start, r.t_obs, len(smp)))
     xs = [float(x) for x, _, _ in smp]
-    if r.fb_lost:
+    if s.p.paths and s.baseline:
+        r.path_n += len(smp)          # the path's events; its visit is booked at its end
+        r.known[k] += len(smp)
+    elif r.fb_lost:
         s.fb_lost += 1
     elif s.p.feedback_delay > 0:
         r.pending.append((t + s.p.feedback_delay, k, xs, len(smp), r.t_obs))
     else:
         apply_measurement(s, r, k, xs, len(smp), r.t_obs)
     r.visit_events = []
+    if s.p.paths:
+        path = s.p.paths[r.path]
+        if r.seg_pos + 1 < len(path):  # on to the next segment
+            r.seg_pos += 1
+            r.target = path[r.seg_pos]
+            put(s, r, LEAVING, t, s.p.travel_ticks)
+            return
+        r.opt_visits[r.path] += 1
+        if s.baseline:  # the path's events over its segments, in t_obs ticks of each
+            baseline_update(s, r, r.path, r.path_n, r.t_obs)
     put(s, r, RETURNING, t, s.p.travel_ticks)
 
 
@@ -785,8 +848,10 @@ def deliver_due(s: RefState, r: Robot, t: int) -> None:
 def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int, wn: float | None = None) -> None:
     """The baseline's timer adapts to the visit's n events; with enough visits and the
     last visits' events within lo..hi, the opinion is the area of the lowest rate (with
-    cues: of the weighted events ``wn`` = sum_c w_c n_c per tick)."""
-    p, K = s.p, s.K
+    cues: of the weighted events ``wn`` = sum_c w_c n_c per tick). Under paths k is the
+    path and n its events over all its segments."""
+    p, K = s.p, s.O
+    visits = r.opt_visits if p.paths else r.visits
     j = k if p.base_timer == "per_area" else 0
     if n > 1:
         r.T[j] = max(1.0, r.T[j] * (1.0 - 0.01 * n))
@@ -801,7 +866,7 @@ def baseline_update(s: RefState, r: Robot, k: int, n: int, t_obs: int, wn: float
                        <= p.base_events_hi for jj in range(K))
     else:                           # the last visits to any area do
         in_range = p.base_events_lo <= sum(r.last_visits) <= p.base_events_hi
-    if min(r.visits) >= p.base_min_visits and in_range:
+    if min(visits) >= p.base_min_visits and in_range:
         best, best_rate = -1, math.inf
         for j in range(K):
             ev = sum(v[0] for v in r.area_visits[j])
@@ -833,7 +898,8 @@ def dmmd_update(s: RefState, r: Robot, k: int, xs: list, t_obs: int) -> None:
 def enter_area(s: RefState, r: Robot, t: int) -> None:
     p = s.p
     if s.baseline:
-        t_obs = max(1, math.ceil(r.T[r.target if p.base_timer == "per_area" else 0]))
+        j = r.path if p.paths else r.target     # a path's timer under paths
+        t_obs = max(1, math.ceil(r.T[j if p.base_timer == "per_area" else 0]))
     else:
         if p.cues:   # the interval computed with every weight 1
             hi = intervals(s, r, weights=[1.0] * p.n_cues)[1][r.target]
@@ -1018,7 +1084,7 @@ def terminated(s: RefState, t: int) -> bool:
     """Step 6, after a tick that changed an opinion or lost a robot: extinction, the
     first tick with every survivor decided, and the termination rule."""
     c = counts_now(s)
-    K = s.K
+    K = s.O
     alive = s.N - s.n_lost
     if alive == 0:
         s.end_tick, s.reason = t, REASON_CODE["extinct"]
@@ -1073,7 +1139,7 @@ def run_rep(p: Params, rng: np.random.Generator, *, world: World | None = None,
 def record(s: RefState, robots: bool) -> RepRecord:
     """The repetition's record: totals, the time series' last row at the end tick, and
     the samples, events and robots tables asked for."""
-    K, N, bots = s.K, s.N, s.bots
+    K, N, bots, O = s.K, s.N, s.bots, s.O
     final = counts_now(s)
     if s.ts_tick and s.ts_tick[-1] == s.end_tick:
         s.ts_counts[-1] = final
@@ -1095,11 +1161,13 @@ def record(s: RefState, robots: bool) -> RepRecord:
         sum_t_diss=float(s.sum_t_diss),
         n_t_diss=int(s.n_t_diss),
         ts_tick=np.asarray(s.ts_tick, dtype=np.int64),
-        ts_counts=np.asarray(s.ts_counts, dtype=np.int64).reshape(len(s.ts_tick), K + 1),
+        ts_counts=np.asarray(s.ts_counts, dtype=np.int64).reshape(len(s.ts_tick), O + 1),
         ts_events=np.asarray(s.ts_events, dtype=np.int64),
         n_lost=int(s.n_lost), first_loss_tick=int(s.first_loss), skipped_visits=int(s.skipped),
         ts_lost=np.asarray(s.ts_lost, dtype=np.int64),
         feedback_lost=int(s.fb_lost), feedback_pending=sum(len(r.pending) for r in bots),
+        option_visits=np.asarray([sum(r.opt_visits[j] for r in bots) for j in range(O)], dtype=np.int64)
+        if s.p.paths else None,
     )
     if s.samples:
         rec.samples = {

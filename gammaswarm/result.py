@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 from . import codes
 from .errors import OutputError
 from .outputs import RUN_COLUMNS
-from .params import PARAMETERS, Params, correct_area_of
+from .params import PARAMETERS, Params
 from .tables import TABLES
 
 if TYPE_CHECKING:  # pandas is loaded where a DataFrame is built: a sweep builds none
@@ -43,7 +43,8 @@ class RepRecord:
 
     end_tick: int
     reason: int                    # index into REASONS
-    counts: np.ndarray             # [K+1] robots per opinion at the end; counts[K] = undecided
+    counts: np.ndarray             # [O+1] robots per opinion at the end; counts[O] = undecided
+    #                                (O = n_options: the areas, or the paths under ``paths``)
     events_observed: int           # events perceived, summed over robots
     visits: np.ndarray             # [K] visits per area, summed over robots
     samples_per_area: np.ndarray   # [K] samples per area, summed over robots
@@ -53,7 +54,7 @@ class RepRecord:
     sum_t_diss: float
     n_t_diss: int
     ts_tick: np.ndarray            # [T] timeseries ticks
-    ts_counts: np.ndarray          # [T, K+1] robots per opinion (last column undecided)
+    ts_counts: np.ndarray          # [T, O+1] robots per opinion (last column undecided)
     ts_events: np.ndarray          # [T] events observed so far
     samples: dict | None = None    # robot, area, tick, x, from_arrival: arrays [S]
     robots: dict | None = None     # opinion [N], a, b, events, visits: [N, K], lost_tick [N]
@@ -69,6 +70,7 @@ class RepRecord:
     # imperfect feedback (docs/model.md, "Exploration and feedback")
     feedback_lost: int = 0         # measurements lost (feedback_prob)
     feedback_pending: int = 0      # measurements still pending at the end, never applied
+    option_visits: np.ndarray | None = None  # [O] visits per option (None: = visits)
 
 
 def run_id(point: int, rep: int) -> str:
@@ -89,13 +91,14 @@ def param_columns(params: Params) -> dict:
             cols[name] = json.dumps(list(value))
             for k, x in enumerate(value):
                 cols[f"{column}_{k}"] = x
-        elif shape in ("schedule", "rows"):  # as Params.to_dict gives them: lists of lists
+        elif shape in ("schedule", "rows", "paths"):  # as Params.to_dict gives them: lists of lists
             cols[name] = json.dumps([list(row) for row in value])
         elif shape == "list":
             cols[name] = json.dumps(list(value))
         else:
             cols[name] = value
     cols["n_areas"] = params.n_areas
+    cols["n_options"] = params.n_options  # the paths under ``paths``, else the areas
     return cols
 
 
@@ -112,22 +115,24 @@ def last_change_tick(params: Params, tick: int) -> int | None:
 
 def _computed_columns(params: Params, r: RepRecord) -> dict:
     """The runs columns of :data:`outputs.RUN_COLUMNS` without a ``source``."""
-    K = params.n_areas
+    K, O = params.n_areas, params.n_options
     reason = REASONS[r.reason]
-    # the answer is the safest area under the rates in force at the run's end
+    # the answer is the safest option (an area, or a path: the least sum of its segments'
+    # rates) under the rates in force at the run's end
     last = last_simulated_tick(params, int(r.end_tick), reason)
-    # (with cues: of the weighted hazards, params.hazards; rate_changes are refused with cues)
-    correct = correct_area_of(params.rates_at(last)) if params.rate_changes else params.correct_area
+    correct = params.correct_option_at(last)
+    option_visits = r.visits if r.option_visits is None else r.option_visits
     N = params.n_robots - r.n_lost  # fractions are of the survivors (none: NaN)
     nan = float("nan")
     return {
-        "reason": reason, "correct_area": correct, "correct_area_initial": params.correct_area,
+        "reason": reason, "correct_area": correct, "correct_area_initial": params.correct_option_at(0),
         "last_change_tick": last_change_tick(params, last),
         "accuracy": float(r.counts[correct]) / N if correct >= 0 and N else nan,
-        "frac_undecided": float(r.counts[K]) / N if N else nan,
-        "frac": [float(r.counts[k]) / N if N else nan for k in range(K)],
+        "frac_undecided": float(r.counts[O]) / N if N else nan,
+        "frac": [float(r.counts[k]) / N if N else nan for k in range(O)],
         "visits": [int(r.visits[k]) for k in range(K)],
         "samples": [int(r.samples_per_area[k]) for k in range(K)],
+        "option_visits": [int(option_visits[k]) for k in range(O)],
         "mean_t_obs": r.sum_t_obs / r.n_t_obs if r.n_t_obs else nan,
         "mean_t_diss": r.sum_t_diss / r.n_t_diss if r.n_t_diss else nan,
     }
@@ -153,8 +158,8 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
             values = [v if (v := int(getattr(r, c.source))) >= 0 else None for r in recs]
         else:
             values = [int(getattr(r, c.source)) for r in recs]
-        if c.per_area:
-            for k in range(params.n_areas):
+        if c.per_area or c.per_option:
+            for k in range(params.n_areas if c.per_area else params.n_options):
                 cols[f"{c.name}_{k}"] = [v[k] for v in values]
         else:
             cols[c.name] = values
@@ -179,7 +184,7 @@ def _stack(point: int, first_rep: int, lengths: list[int], columns: dict) -> pd.
 
 
 def _timeseries_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    K = params.n_areas
+    K = params.n_options  # robots per opinion: one column per option
     counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
     columns = {"tick": ([r.ts_tick for r in recs], np.int64),
                "n_undecided": ([c[:, K] for c in counts], np.int64)}

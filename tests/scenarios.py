@@ -182,4 +182,11 @@ SCENARIOS: dict[str, dict] = {
         estimator="exposure", ci_window=60, feedback_delay=800))),
     "feedback_baseline": _s(algorithm="baseline", **(_EASY | dict(feedback_prob=0.6,
                                                                    feedback_delay=300)), **_BASE),
+    # paths (issue 23): a diamond, two layers of two segments (a safe and a risky one each),
+    # four paths of two segments; the correct path [0, 2] has hazard 0.02 against 0.05,
+    # 0.05 and 0.08 (twin: ~27 ms per rep, every run of 8 ends by consensus, all correct)
+    "paths_diamond": _s(algorithm="dmmd", **(_EASY | dict(
+        rates=[1 / 100, 1 / 25, 1 / 100, 1 / 25], paths=[[0, 2], [0, 3], [1, 2], [1, 3]]))),
+    "paths_baseline": _s(algorithm="baseline", **(_EASY | dict(
+        rates=[1 / 100, 1 / 25, 1 / 100, 1 / 25], paths=[[0, 2], [0, 3], [1, 2], [1, 3]])), **_BASE),
 }

@@ -130,12 +130,14 @@ def metric_names(name: str) -> list[str]:
     p = make_params(SCENARIOS[name])
     K = p.n_areas
     m = ["end_tick"]
-    if p.correct_area >= 0:
+    if p.correct_option_at(0) >= 0:
         m.append("accuracy")
     m.append("events_observed")
     if p.detect_prob < 1 or p.false_alarm_rate > 0:     # else equal to events_observed
         m.append("events_exposed")
     m += [f"visits_{k}" for k in range(K)]
+    if p.paths:                  # visits per path (visits_<k>: per segment)
+        m += [f"option_visits_{j}" for j in range(p.n_options)]
     m.append("mean_t_obs")
     if p.algorithm != "baseline":
         m.append("mean_t_diss")
@@ -233,7 +235,8 @@ def per_run(res, K: int) -> pd.DataFrame:
     d = res.runs.set_index("rep")
     out = d[["end_tick", "accuracy", "events_observed", "events_exposed", "mean_t_obs", "mean_t_diss",
              "reason", "robots_lost", "visits_skipped", "feedback_lost", "feedback_pending"]
-            + [f"visits_{k}" for k in range(K)]].copy()
+            + [f"visits_{k}" for k in range(K)]
+            + [c for c in d.columns if c.startswith("option_visits_")]].copy()
     mx = res.samples.groupby(["rep", "area"]).x.mean().unstack()
     for k in range(K):
         out[f"mean_x_{k}"] = mx[k] if k in mx.columns else np.nan

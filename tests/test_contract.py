@@ -36,7 +36,7 @@ def small_params(algorithm: str, K: int):
 
 def expected_columns(K: int) -> dict[str, list[str]]:
     per_k = lambda *names: [f"{n}_{k}" for n in names for k in range(K)]  # noqa: E731
-    params = list(PARAMETERS) + [f"rate_{k}" for k in range(K)] + ["n_areas"]
+    params = list(PARAMETERS) + [f"rate_{k}" for k in range(K)] + ["n_areas", "n_options"]
     ids = ["run_id", "point", "rep"]
     return {
         "runs": ids + ["seed"] + params + run_column_names(K),  # outputs.RUN_COLUMNS
@@ -93,7 +93,7 @@ def check_result(res, p, engine: str):
     for c in ("point", "rep"):
         assert pd.api.types.is_integer_dtype(runs[c]), c
     for c in RUN_COLUMNS:  # each column of the declared dtype
-        for name in ([f"{c.name}_{k}" for k in range(K)] if c.per_area else [c.name]):
+        for name in ([f"{c.name}_{k}" for k in range(K)] if c.per_area or c.per_option else [c.name]):
             if c.dtype == "str":
                 assert pd.api.types.is_string_dtype(runs[name]), name
             else:

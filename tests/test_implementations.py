@@ -78,6 +78,8 @@ def _other_value(name):
         return [[1e-4, 2e-5], [1e-4, 1e-4]]
     if f.metadata["shape"] == "list":
         return [2.0]
+    if f.metadata["shape"] == "paths":
+        return [[0], [1]]
     if isinstance(default, bool):
         return not default
     for v in (default * 0.5, default + 1, 0.5, 0.25, 1, 2, 3):

@@ -40,7 +40,7 @@ def test_every_run_column_is_documented():
     text = DOCS.read_text()
     section = text[text.index("## What is recorded"):]
     section = section[:section.index("\n## ", 3)]
-    documented = set(re.findall(r"`([a-z_]+?)(?:_<k>)?`", section))
+    documented = set(re.findall(r"`([a-z_]+?)(?:_<[kj]>)?`", section))
     missing = [c.name for c in RUN_COLUMNS if c.name not in documented]
     assert not missing, f"docs/model.md, 'What is recorded', does not list {missing}"
 
@@ -48,4 +48,8 @@ def test_every_run_column_is_documented():
 def test_column_names_per_area():
     names = run_column_names(3)
     assert names.index("frac_0") < names.index("frac_2") < names.index("events_observed")
-    assert len(names) == len(set(names)) == len(RUN_COLUMNS) + 3 * 2
+    per = sum(c.per_area or c.per_option for c in RUN_COLUMNS)
+    assert len(names) == len(set(names)) == len(RUN_COLUMNS) + per * 2
+    # paths: per-area columns per segment, per-option columns per path
+    names = run_column_names(4, 9)
+    assert "visits_3" in names and "visits_4" not in names and "frac_8" in names and "option_visits_8" in names

@@ -68,6 +68,10 @@ def test_the_paper_algorithms_need_three_loops():
     for over in (dict(feedback_prob=0.5), dict(feedback_delay=10), dict(feedback_delay=10**6)):
         assert loop_key(make_params(algorithm="dmmd", **over)) == (1, True, True, False, True), over
     assert loop_key(make_params(algorithm="baseline", feedback_prob=0.9)) == (0, True, True, False, True)
+    # composite options (issue 23): paths switch the composite group on, even one per area
+    assert loop_key(make_params(algorithm="dmmd", paths=[[0], [1]])) == (1, True, True, True, False)
+    assert loop_key(make_params(algorithm="baseline", rates=[.01, .02, .03], paths=[[0, 1], [2]])) == \
+        (0, True, True, True, False)
 
 
 def test_folded_constants_are_the_off_values():
@@ -75,6 +79,7 @@ def test_folded_constants_are_the_off_values():
     f = folded((0, True, True, True, True))
     assert f["controller"] == 0 and f["sharing"] is False and f["detect_prob"] == 1.0
     assert f["explore_visits"] == 0 and f["feedback"] is False and f["feedback_delay"] == 0
+    assert f["paths_on"] is False
     assert set(f) == {"controller"} | {n for fields in GROUPS.values() for n, _ in fields}
 
 

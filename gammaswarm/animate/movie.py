@@ -64,6 +64,8 @@ def movie_from_run(params, *, seed: int = 1, rep: int = 0) -> Movie:
     repetition ``rep`` of ``gammaswarm run --seed SEED``), recording its trace."""
     from ..api import simulate
 
+    if params.paths:
+        raise ConfigError("animate draws areas as the options; a run with paths cannot be animated")
     res = simulate(params, reps=1, seed=seed, first_rep=rep, trace=True)
     row = res.runs.iloc[0]
     return Movie(trace=res.trace, n_robots=params.n_robots, n_areas=params.n_areas,
@@ -95,6 +97,8 @@ def movie_from_dataset(directory, run_id: str | None = None) -> Movie:
         shown = ", ".join(ids[:3]) + (", ..." if len(ids) > 3 else "")
         raise ConfigError(f"--run-id {run_id!r} is not in {d}/runs ({len(ids)} runs: {shown})")
     row = row.iloc[0]
+    if str(row.get("paths", "[]")) != "[]":  # a dataset written before paths has no column
+        raise ConfigError(f"run {run_id} has paths: animate draws areas as the options, paths cannot be animated")
     tr = pads.dataset(d / "trace", format="parquet", exclude_invalid_files=True)
     cols = ["tick", "robot", "phase", "area", "opinion"]
     trace = tr.to_table(columns=cols, filter=pads.field("run_id") == run_id).to_pandas()

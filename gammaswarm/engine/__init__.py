@@ -253,6 +253,7 @@ def _batch(p: Params, kp, streams, risk, samples: bool, robots: bool, events: bo
             skipped_visits=int(rk.out[r, codes.SKIPS]), ts_lost=rk.ts_lost[r, :n].copy(),
             feedback_lost=int(st.fb_meta[r, :, LOST].sum()),
             feedback_pending=int(st.fb_meta[r, :, LEN].sum()),
+            option_visits=st.opt_visits[r].sum(axis=0) if p.paths else None,
         )
         o, m = extra.get(r, (out, r))
         if samples:

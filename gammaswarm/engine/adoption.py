@@ -17,6 +17,7 @@ reads it.
 from .. import codes
 from .jit import step
 
+from . import paths
 from .belief import opinion_of, set_opinion
 
 
@@ -24,7 +25,7 @@ from .belief import opinion_of, set_opinion
 def adopt_vote(st, r, i, winner, kp):
     """vote_adopt: the vote's winner becomes robot i's opinion. True if it changed."""
     st.op_src[r, i] = codes.FROM_VOTE
-    return set_opinion(st, r, i, winner, kp.n_areas)
+    return set_opinion(st, r, i, winner, paths.count(kp))
 
 
 @step
@@ -32,9 +33,12 @@ def after_belief_change(st, r, i, kp):
     """Robot i's belief changed: set its opinion from the separation test, except that
     under ``sticky`` an opinion from a vote survives unseparated intervals. True if the
     opinion changed."""
-    new = opinion_of(st, r, i, kp.n_areas)
+    if kp.paths_on:  # paths.py: the separation test over the paths' intervals
+        new = paths.opinion(st, r, i, kp)
+    else:
+        new = opinion_of(st, r, i, kp.n_areas)
     if kp.adopt_rule == codes.STICKY:
         if new < 0 and st.op_src[r, i] == codes.FROM_VOTE:
             return False
         st.op_src[r, i] = codes.FROM_SEPARATION
-    return set_opinion(st, r, i, new, kp.n_areas)
+    return set_opinion(st, r, i, new, paths.count(kp))

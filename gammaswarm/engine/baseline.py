@@ -8,7 +8,7 @@
 from .. import codes
 from .jit import cold, step
 
-from . import cues, feedback
+from . import cues, feedback, paths
 
 from .belief import ceil_ticks, set_opinion
 from .choice import argmin_random
@@ -22,7 +22,7 @@ def start(st, out, r, i, kp, tab):
     for u in range(kp.n_units):
         st.a[r, i, u] = float("nan")
         st.b[r, i, u] = float("nan")
-    for k in range(kp.n_areas):
+    for k in range(paths.count(kp)):  # one per option (slot 0 when shared)
         st.base_timer[r, i, k] = kp.base_t_obs
     st.phase[r, i] = NESTING
     stay = 1 + randint(st.rng[r], kp.init_wait_max)
@@ -31,9 +31,9 @@ def start(st, out, r, i, kp, tab):
 
 @step
 def leave_nest(st, out, r, i, t, kp, tab, tally):
-    """Uniform target, unless visit counts are too unbalanced."""
-    K = kp.n_areas
-    v = st.visits[r, i]
+    """Uniform target, unless visit counts are too unbalanced (per option: paths.py)."""
+    K = paths.count(kp)
+    v = st.opt_visits[r, i] if kp.paths_on else st.visits[r, i]
     lo = v[0]
     hi = v[0]
     for k in range(1, K):
@@ -43,6 +43,9 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
         target = argmin_random(v, K, st.rng[r])
     else:
         target = randint(st.rng[r], K)
+    if kp.paths_on:  # the path's first segment; every segment measured for the same timer
+        paths.begin(st, r, i, target)
+        target = kp.path_segs[target, 0]
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
     return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), False
@@ -51,7 +54,10 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
 @step
 def arrive(st, out, r, i, t, kp, tab):
     k = st.target[r, i]
-    t_obs = ceil_ticks(st.base_timer[r, i, k if kp.base_timer_rule == codes.TIMER_PER_AREA else 0], kp.tick_cap)
+    j = k
+    if kp.paths_on:  # a path's timer (per_area: one per path)
+        j = st.option[r, i]
+    t_obs = ceil_ticks(st.base_timer[r, i, j if kp.base_timer_rule == codes.TIMER_PER_AREA else 0], kp.tick_cap)
     start_visit(st, out, r, i, k, t, t_obs, kp)
     if kp.cues:
         cues.start_visit(st, r, i, k, t, kp)
@@ -65,9 +71,24 @@ def end_measuring(st, out, r, i, t, kp, tab):
     end_visit(st, r, i, k, t, kp)
     st.visits[r, i, k] += 1
     changed = False
+    if kp.paths_on:  # paths.py: the path's events so far; its last segment books the visit
+        st.path_n[r, i] += st.visit_n[r, i]
+        if paths.next_segment(st, r, i, kp):
+            st.phase[r, i] = LEAVING
+            return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), False
+        return _end_path(st, r, i, t, kp)
     # feedback.py: a lost measurement changes nothing, a delayed one waits
     if not kp.feedback or feedback.at_once(st, r, i, k, t, kp):
         changed = measurement(st, r, i, k, st.visit_n[r, i], st.t_obs[r, i], kp)
+    st.phase[r, i] = RETURNING
+    return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
+
+
+@step
+def _end_path(st, r, i, t, kp):
+    """The last segment of a path visit is measured: the visit's measurement is the path's
+    events over its segments in t_obs ticks of each (feedback is refused with paths)."""
+    changed = measurement(st, r, i, st.option[r, i], st.path_n[r, i], st.t_obs[r, i], kp)
     st.phase[r, i] = RETURNING
     return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
 
@@ -89,8 +110,10 @@ def apply_due(st, r, i, t, kp, tab):
 @step
 def measurement(st, r, i, k, n, t_obs, kp):
     """A visit's measurement (n events in t_obs ticks in area k) reaches robot i: adapt
-    the timer, book the visit in the histories, maybe select an opinion."""
-    K = kp.n_areas
+    the timer, book the visit in the histories, maybe select an opinion. Under paths k is
+    the path and n its events over all its segments (paths.py)."""
+    K = paths.count(kp)
+    v = st.opt_visits[r, i] if kp.paths_on else st.visits[r, i]
     j = k if kp.base_timer_rule == codes.TIMER_PER_AREA else 0
     timer = st.base_timer[r, i, j]
     if n > 1:
@@ -117,7 +140,7 @@ def measurement(st, r, i, k, n, t_obs, kp):
     changed = False
     ready = True
     for kk in range(K):
-        if st.visits[r, i, kk] < kp.base_min_visits:
+        if v[kk] < kp.base_min_visits:
             ready = False
     if ready:
         if kp.base_rule == codes.RULE_PER_AREA:

@@ -7,6 +7,7 @@ import math
 from .. import codes
 from .jit import leaf, step
 
+from . import paths
 from .quantile import credible_interval
 
 
@@ -22,13 +23,17 @@ def refresh_interval(st, r, i, k, tab, kp):
         lo, hi = credible_interval(st.a[r, i, k], st.b[r, i, k], tab[2:], kp.sep_p_hi, kp.sep_p_lo)
         st.sep_lo[r, i, k] = lo
         st.sep_hi[r, i, k] = hi
+    if kp.paths_on:  # paths.py: the intervals of the paths holding segment k
+        paths.refresh_segment(st, r, i, k, tab, kp)
 
 
 @step
 def reset_to_prior(st, r, i, tab, kp):
+    """Every belief at the prior (all set before any interval: a path's reads them all)."""
     for k in range(kp.n_areas):
         st.a[r, i, k] = kp.prior_a
         st.b[r, i, k] = kp.prior_b
+    for k in range(kp.n_areas):
         refresh_interval(st, r, i, k, tab, kp)
 
 
@@ -89,7 +94,12 @@ def dissemination_time(st, r, i, kp):
     """t_diss = max(1, ceil(min(c_diss / (w / time_scale + diss_offset), t_diss_max))), w the
     widest interval (diss_width max) or the opinion's (opinion; the widest when undecided)."""
     op = st.opinion[r, i]
-    if kp.diss_width == codes.DISS_OPINION and op >= 0:
+    if kp.paths_on:  # paths.py: the opinion path's interval, or the widest path's
+        if kp.diss_width == codes.DISS_OPINION and op >= 0:
+            width = st.opt_hi[r, i, op] - st.opt_lo[r, i, op]
+        else:
+            width = paths.widest(st, r, i, kp)
+    elif kp.diss_width == codes.DISS_OPINION and op >= 0:
         width = st.hi[r, i, op] - st.lo[r, i, op]
     else:
         width = widest_interval(st, r, i, kp.n_areas)
@@ -98,13 +108,14 @@ def dissemination_time(st, r, i, kp):
 
 
 @step
-def set_opinion(st, r, i, new, n_areas):
-    """Set robot i's opinion, keeping the per-opinion counts; True if it changed."""
+def set_opinion(st, r, i, new, n_options):
+    """Set robot i's opinion, keeping the per-opinion counts (``n_options``: the slot of
+    the undecided); True if it changed."""
     old = st.opinion[r, i]
     if new == old:
         return False
-    st.cnt[r, old if old >= 0 else n_areas] -= 1
-    st.cnt[r, new if new >= 0 else n_areas] += 1
+    st.cnt[r, old if old >= 0 else n_options] -= 1
+    st.cnt[r, new if new >= 0 else n_options] += 1
     st.opinion[r, i] = new
     return True
 

@@ -8,7 +8,7 @@ Each returns the robot's next timer key and whether its opinion changed
 from .. import codes
 from .jit import cold, step
 
-from . import cues, explore, feedback, info_gain, nest, sharing, skip
+from . import cues, explore, feedback, info_gain, nest, paths, sharing, skip
 from .adoption import adopt_vote, after_belief_change
 from .belief import add_to_window, ceil_ticks, dissemination_time, refresh_interval
 from .choice import argmax_random, argmin_random
@@ -40,8 +40,9 @@ def start(st, out, r, i, kp, tab):
 
 @step
 def leave_nest(st, out, r, i, t, kp, tab, tally):
-    """End of Nesting: vote (or warm-up choice) for the area to visit."""
+    """End of Nesting: vote (or warm-up choice) for the area (or path) to visit."""
     K = kp.n_areas
+    O = paths.count(kp)  # options: what is voted on
     rng = st.rng[r]
     if kp.explore_visits > 0:
         # explore.py: in the exploration phase, round-robin, no ballot, no skip
@@ -64,21 +65,23 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
             if st.known[r, i, k] < kp.warmup_samples:
                 warm = True
     changed = False
-    if warm:
+    if warm and kp.paths_on:
+        target = paths.warm_target(st, r, i, kp, tally)
+    elif warm:
         if kp.cues:
             target = argmin_random(st.area_known[r, i], K, rng)
         else:
             target = argmin_random(st.known[r, i], K, rng)
     else:
         if kp.message_loss > 0.0:
-            for k in range(K):
+            for k in range(O):
                 kept = 0
                 for _ in range(tally[k]):
                     if uniform(rng) >= kp.message_loss:
                         kept += 1
                 tally[k] = kept
         heard = 0
-        for k in range(K):
+        for k in range(O):
             heard += tally[k]
         own = st.opinion[r, i]
         if own >= 0:
@@ -88,9 +91,9 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
             gain = info_gain.choose(st.a, st.b, st.hi, st.opinion, tally, r, i, K, kp.obs_factor,
                                     kp.tick_cap, st.scratch_f, st.rng)
         if heard == 0 and own < 0:
-            target = randint(rng, K)
+            target = randint(rng, O)
         else:
-            target = argmax_random(tally, K, rng)
+            target = argmax_random(tally, O, rng)
             # adoption needs a ballot from another robot: a vote of one's own opinion
             # alone adopts nothing (under adopt_rule = sticky it would mark a separated
             # opinion as a vote's)
@@ -98,6 +101,9 @@ def leave_nest(st, out, r, i, t, kp, tab, tally):
                 changed = adopt_vote(st, r, i, target, kp)
         if gain >= 0:
             target = gain
+    if kp.paths_on:  # paths.py: the target is the path's first segment
+        paths.begin(st, r, i, target)
+        target = kp.path_segs[target, 0]
     st.target[r, i] = target
     st.phase[r, i] = LEAVING
     return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), changed
@@ -147,6 +153,9 @@ def end_measuring(st, out, r, i, t, kp, tab):
         if updated:
             refresh_interval(st, r, i, k, tab, kp)
             changed = after_belief_change(st, r, i, kp)
+    if kp.paths_on and paths.next_segment(st, r, i, kp):  # on to the path's next segment
+        st.phase[r, i] = LEAVING
+        return make_key(t + kp.travel_ticks, LEAVING, i, kp.robot_bits), changed
     st.phase[r, i] = RETURNING
     return make_key(t + kp.travel_ticks, RETURNING, i, kp.robot_bits), changed
 

@@ -17,7 +17,7 @@ import numpy as np
 from .. import codes
 from ..codes import ALIVE, FIRST_LOSS, LOST, NEXT_FAIL, N_FAIL  # noqa: F401
 from ..seeding import BREAKDOWNS, risk_generator
-from . import nest
+from . import nest, paths
 from .world import NO_EVENT
 from .heap import MEASURING, NESTING, make_key, set_key
 from .jit import cold, step
@@ -67,7 +67,7 @@ def destroy(st, rk, r, i, t, kp):
         end_visit(st, r, i, st.target[r, i], t, kp)
     st.phase[r, i] = LOST
     op = st.opinion[r, i]
-    st.cnt[r, op if op >= 0 else kp.n_areas] -= 1
+    st.cnt[r, op if op >= 0 else paths.count(kp)] -= 1
     rk.n[r, ALIVE] -= 1
     rk.lost_tick[r, i] = t
     if rk.out[r, FIRST_LOSS] < 0:

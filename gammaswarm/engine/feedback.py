@@ -36,7 +36,9 @@ def slots_bound(p) -> int:
     last feedback_delay ticks (a visit cycle is at least two journeys, one tick of
     measuring and one of nesting), and the one just ending."""
     horizon = min(p.feedback_delay, p.max_ticks)
-    return horizon // (2 * p.travel_ticks + 2) + 2
+    # under paths each segment is a measurement: one journey and a tick of measuring apart
+    cycle = p.travel_ticks + 1 if p.paths else 2 * p.travel_ticks + 2
+    return horizon // cycle + 2
 
 
 @step

@@ -36,7 +36,7 @@ from .ref import TupleRef, local, ref
 from .specialise import folded, switches
 
 from .. import codes
-from . import baseline, cues, dmmd, failures, sensing, world
+from . import baseline, cues, dmmd, failures, paths, sensing, world
 from .heap import LEAVING, MEASURING, NESTING, RETURNING, earliest, key_phase, key_robot, key_tick
 from .heap import reset, set_key
 from .nest import flush_pending
@@ -69,10 +69,11 @@ def _build(SWITCHES):
 
             N = kp.n_robots
             K = kp.n_areas
+            O = paths.count(kp)  # options: the areas, or the paths (the undecided's slot of cnt)
             B = kp.robot_bits
             tally = st.scratch_i[r]
             h = st.heap[r]
-            st.cnt[r, K] = N
+            st.cnt[r, O] = N
             reset(h)
             for i in range(N):
                 if kp.controller == codes.BASELINE:
@@ -110,7 +111,7 @@ def _build(SWITCHES):
                     is_event = False
                 if t > t_cur:
                     if changed:
-                        if st.cnt[r, K] == 0 and rk.n[r, codes.ALIVE] > 0 and out.all_decided_tick[r] < 0:
+                        if st.cnt[r, O] == 0 and rk.n[r, codes.ALIVE] > 0 and out.all_decided_tick[r] < 0:
                             out.all_decided_tick[r] = t_cur
                         code = terminated(st_, rk_, r, kp_)
                         if code >= 0:  # codes.RUNNING is negative

@@ -5,7 +5,8 @@ path of a parameter is short: ``Params`` (validated) -> :func:`kernel_params`
 (parameters.py) -> kernel. Shapes use R = repetitions, N = robots, K = areas,
 W = ring-buffer length, T = timeseries rows, S = sample capacity; U = K * C units
 (area, cue) with C cues per area (``cue_rates``; U = K without cues), where beliefs and
-the world's processes are per unit (engine/cues.py).
+the world's processes are per unit (engine/cues.py); O = options (the areas, or the paths
+under ``paths``: what opinions, votes and the baseline's per-option rings are indexed by).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ State = namedtuple("State", [
     "nest_start", "last_exit",  # int64 ticks of the current/last nest stay (-1: none)
     "list_pos",     # int64  position in the nest list or the area's measuring list
     "in_sums",      # int8   1 if included in the nest belief sums (sharing)
-    "base_timer",   # float64 [R, N, K] baseline observation timer (slot 0 when shared)
+    "base_timer",   # float64 [R, N, O] baseline observation timer (slot 0 when shared)
     "bring_n",      # int64 [R, N, Wb] baseline: events of the last visits (any area)
     "bring_len", "bring_head",  # int64 [R, N]
     # per robot and area [R, N, K] (a, b, own_samples, ring_*: per unit [R, N, U])
@@ -66,15 +67,15 @@ State = namedtuple("State", [
     # per area [R, K]
     "n_meas",       # int64 robots measuring there
     "meas_list",    # int64 [R, K, N] those robots
-    "occ",          # int64 nesting robots per broadcast opinion
+    "occ",          # int64 [R, O] nesting robots per broadcast opinion
     "entries",      # int64 nest entries per broadcast opinion so far (nest.py)
     "sum_a", "sum_b",  # float64 [R, U] sums of (a, b) over nesting robots (sharing)
     # nest [R, N] and per-rep scalars [R]
     "nest_list", "n_nest", "n_sums",
     "pending", "n_pending", "pending_tick",
-    "cnt",          # int64 [R, K+1] robots per opinion (last: undecided)
+    "cnt",          # int64 [R, O+1] robots per opinion (last: undecided)
     "rng",          # uint64 [R, 4]
-    "scratch_i",    # int64 [R, K] vote tally
+    "scratch_i",    # int64 [R, max(K, O)] vote tally
     "scratch_f",    # float64 [R, 3, U] shared-belief accumulators
     # imperfect feedback (feedback.py); with feedback off, known is own_samples itself
     "known",        # int64 [R, N, K] samples of the measurements applied (warm-up, skip)
@@ -89,6 +90,12 @@ State = namedtuple("State", [
     "area_known",   # int64 [R, N, K] samples per area over its cues (warm-up)
     "visit_w",      # float64 [R, N] weighted events sum_c w_c n_c this visit (baseline)
     "aring_w",      # float64 [R, N, K, Wb] baseline: weighted events of the last visits per area
+    # paths (paths.py); without paths option is target, and opt_* are the areas' own arrays
+    "option",       # int64 [R, N] the option (path) being visited
+    "seg_pos",      # int64 [R, N] position on it of the segment travelled to / measured
+    "path_n",       # int64 [R, N] events seen on this path visit so far (baseline)
+    "opt_lo", "opt_hi", "opt_sep_lo", "opt_sep_hi",  # float64 [R, N, O] each path's interval
+    "opt_visits",   # int64 [R, N, O] visits completed per option
 ])
 
 # Robots at risk (failures.py): state and outputs in a tuple of their own, passed only to
@@ -142,6 +149,7 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
     R, N, K = reps, p.n_robots, p.n_areas
     C = p.n_cues
     U = K * C  # units (area, cue): beliefs and the world's processes (cues.py)
+    O = p.n_options
     W = max(p.ci_window, 1)
     Wb = p.base_window
     i64, f64 = np.int64, np.float64
@@ -159,35 +167,49 @@ def allocate_state(p: Params, reps: int, rng_states: np.ndarray, world_states: n
         sep_lo, sep_hi = z(R, N, K, dtype=f64), z(R, N, K, dtype=f64)
     else:  # one interval serves both: the opinion test reads lo, hi themselves
         sep_lo, sep_hi = lo, hi
+    visits = z(R, N, K)
+    if p.paths:
+        opt_lo, opt_hi = z(R, N, O, dtype=f64), z(R, N, O, dtype=f64)
+        if p.separation_level != p.ci_level:
+            opt_sep_lo, opt_sep_hi = z(R, N, O, dtype=f64), z(R, N, O, dtype=f64)
+        else:
+            opt_sep_lo, opt_sep_hi = opt_lo, opt_hi
+        opt_visits = z(R, N, O)
+        option, seg_pos, path_n = z(R, N), z(R, N), z(R, N)
+    else:  # the areas are the options: nothing of paths.py runs
+        opt_lo, opt_hi, opt_sep_lo, opt_sep_hi, opt_visits = lo, hi, sep_lo, sep_hi, visits
+        option = seg_pos = path_n = z(1, 1)
     return State(
         phase=z(R, N, dtype=np.int8), target=z(R, N), opinion=np.full((R, N), UNDECIDED, i64),
         op_src=z(R, N, dtype=np.int8),
         bcast=np.full((R, N), UNDECIDED, i64), heap=z(R, slots(N)), t_obs=z(R, N), last_ev=z(R, N),
         visit_n=z(R, N), work_a=z(R, N, dtype=f64), work_b=z(R, N, dtype=f64),
         nest_start=np.full((R, N), NO_TICK, i64), last_exit=np.full((R, N), NO_TICK, i64),
-        list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, K, dtype=f64),
+        list_pos=z(R, N), in_sums=z(R, N, dtype=np.int8), base_timer=z(R, N, O, dtype=f64),
         bring_n=z(R, N, Wb), bring_len=z(R, N), bring_head=z(R, N),
         a=z(R, N, U, dtype=f64), b=z(R, N, U, dtype=f64), lo=lo, hi=hi,
-        sep_lo=sep_lo, sep_hi=sep_hi, own_samples=own_samples, visits=z(R, N, K),
-        ring_len=z(R, N, U), ring_head=z(R, N, U), tally_base=z(R, N, K),
-        aring_n=z(R, N, K, Wb), aring_ticks=z(R, N, K, Wb), aring_len=z(R, N, K),
-        aring_head=z(R, N, K),
+        sep_lo=sep_lo, sep_hi=sep_hi, own_samples=own_samples, visits=visits,
+        ring_len=z(R, N, U), ring_head=z(R, N, U), tally_base=z(R, N, O),
+        aring_n=z(R, N, O, Wb), aring_ticks=z(R, N, O, Wb), aring_len=z(R, N, O),
+        aring_head=z(R, N, O),
         ring_dn=z(R, N, U, W, dtype=f64), ring_dx=z(R, N, U, W, dtype=f64),
         ev_time=z(R, U, dtype=f64), ev_tick=z(R, U), w_rate=z(R, U, dtype=f64),
         w_rng=np.array(world_states, dtype=np.uint64, order="C", copy=True), w_seg=z(R),
         s_rng=np.array(sense_states, dtype=np.uint64, order="C", copy=True),
         fa_time=z(R, dtype=f64), fa_tick=z(R),
         n_meas=z(R, K), meas_list=z(R, K, N),
-        occ=z(R, K), entries=z(R, K), sum_a=z(R, U, dtype=f64), sum_b=z(R, U, dtype=f64),
+        occ=z(R, O), entries=z(R, O), sum_a=z(R, U, dtype=f64), sum_b=z(R, U, dtype=f64),
         nest_list=z(R, N), n_nest=z(R), n_sums=z(R), pending=z(R, N), n_pending=z(R),
-        pending_tick=np.full(R, NO_TICK, i64), cnt=z(R, K + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
-        scratch_i=z(R, K), scratch_f=z(R, 3, U, dtype=f64),
+        pending_tick=np.full(R, NO_TICK, i64), cnt=z(R, O + 1), rng=np.array(rng_states, dtype=np.uint64, order="C", copy=True),
+        scratch_i=z(R, max(K, O)), scratch_f=z(R, 3, U, dtype=f64),
         known=z(R, N, U) if feedback else own_samples,
         fb_rng=np.array(feedback_states, dtype=np.uint64, order="C", copy=True),
         fb_meta=z(R, N, COLUMNS), fb_q=z(R, N, P, 4), fb_x=z(R, N, S, dtype=f64),
         cue_last=z(R, N, C), cue_n=z(R, N, C), cue_wa=z(R, N, C, dtype=f64), cue_wb=z(R, N, C, dtype=f64),
         area_known=z(R, N, K if p.cues else 1), visit_w=z(R, N, dtype=f64),
         aring_w=z(R, N, K, Wb, dtype=f64) if p.cues else z(R, N, 1, 1, dtype=f64),
+        option=option, seg_pos=seg_pos, path_n=path_n, opt_lo=opt_lo, opt_hi=opt_hi,
+        opt_sep_lo=opt_sep_lo, opt_sep_hi=opt_sep_hi, opt_visits=opt_visits,
     )
 
 
@@ -212,7 +234,7 @@ def timeseries_rows(p: Params) -> int:
 
 def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: int = 0,
                     trace_capacity: int = 0) -> Output:
-    R, K = reps, p.n_areas
+    R, K, O = reps, p.n_areas, p.n_options
     T = timeseries_rows(p)
     S = sample_capacity
     E = event_capacity
@@ -220,7 +242,7 @@ def allocate_output(p: Params, reps: int, sample_capacity: int, event_capacity: 
     return Output(
         **{o.name: np.full(R, o.fill, o.dtype) for o in RUN_OUTPUTS},
         samples_area=np.zeros((R, K), i64),
-        ts_tick=np.zeros((R, T), i64), ts_counts=np.zeros((R, T, K + 1), i64),
+        ts_tick=np.zeros((R, T), i64), ts_counts=np.zeros((R, T, O + 1), i64),
         ts_events=np.zeros((R, T), i64), ts_len=np.zeros(R, i64),
         s_robot=np.zeros((R, S), i64), s_area=np.zeros((R, S), i64), s_tick=np.zeros((R, S), i64),
         s_x=np.zeros((R, S), f64), s_from=np.zeros((R, S), np.bool_), s_len=np.zeros(R, i64),

@@ -11,7 +11,7 @@ when the robot was away for less than the longest possible stay, which almost ne
 happens with the paper's constants. Cost: O(K) per arrival and departure.
 """
 
-from . import lists
+from . import lists, paths
 from .jit import step
 
 from .rng import uniform
@@ -29,7 +29,7 @@ def enter(st, r, i, t, op, kp):
                 st.tally_base[r, j, prev_op] -= 1
     if op >= 0:
         st.entries[r, op] += 1
-    for k in range(kp.n_areas):
+    for k in range(paths.count(kp)):  # per option
         st.tally_base[r, i, k] = st.occ[r, k] - st.entries[r, k]
     if op >= 0:
         st.occ[r, op] += 1
@@ -48,7 +48,7 @@ def join(st, r, i, t, op):
 @step
 def leave(st, r, i, t, kp, tally):
     """Robot i ends its stay at tick t; ``tally[k]`` gets the distinct ballots it heard."""
-    for k in range(kp.n_areas):
+    for k in range(paths.count(kp)):  # per option
         tally[k] = st.tally_base[r, i, k] + st.entries[r, k]
     op = st.bcast[r, i]
     if op >= 0:

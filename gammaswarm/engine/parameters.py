@@ -15,7 +15,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-from ..codes import CONTROLLERS
+from ..codes import CONTROLLERS, NO_AREA
 from ..params import LAYERS, LOOPS, PARAMETERS, ConfigError, Params, make_params
 
 __all__ = ["KERNEL", "Derived", "KernelParams", "kernel_params", "CONTROLLER", "GROUPS", "LOOP_FIELDS",
@@ -114,7 +114,34 @@ KERNEL = (
     "explore_visits", "feedback_prob", "feedback_delay",
     Derived("feedback", ("feedback_prob", "feedback_delay"),
             lambda p, c: p.feedback_prob < 1.0 or p.feedback_delay > 0, loop=None),
+    # composite options (issue 23): paths over the areas (paths.py); the switch, then values
+    Derived("paths_on", ("paths",), lambda p, c: bool(p.paths), loop=None),
+    Derived("n_options", ("paths",), lambda p, c: p.n_options),
+    # [O, L] each path's segments (NO_AREA past its end), [O] their number, [L] weights 1
+    Derived("path_segs", ("paths",), lambda p, c: _path_segs(p)),
+    Derived("path_len", ("paths",), lambda p, c: np.array([len(o) for o in p.options], dtype=np.int64)),
+    Derived("path_w", ("paths",), lambda p, c: np.ones(max(len(o) for o in p.options), dtype=np.float64)),
+    # [K, O] the paths holding each segment (NO_AREA past the last), [K] how many
+    Derived("seg_opts", ("paths",), lambda p, c: _seg_opts(p)[0]),
+    Derived("seg_n_opts", ("paths",), lambda p, c: _seg_opts(p)[1]),
 )
+
+
+def _path_segs(p: Params) -> np.ndarray:
+    opts = p.options
+    out = np.full((len(opts), max(len(o) for o in opts)), NO_AREA, dtype=np.int64)
+    for j, o in enumerate(opts):
+        out[j, :len(o)] = o
+    return out
+
+
+def _seg_opts(p: Params) -> tuple[np.ndarray, np.ndarray]:
+    opts = p.options
+    holders = [[j for j, o in enumerate(opts) if k in o] for k in range(p.n_areas)]
+    out = np.full((p.n_areas, len(opts)), NO_AREA, dtype=np.int64)
+    for k, h in enumerate(holders):
+        out[k, :len(h)] = h
+    return out, np.array([len(h) for h in holders], dtype=np.int64)
 
 
 def _entry(e) -> Derived:

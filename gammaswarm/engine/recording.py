@@ -3,6 +3,7 @@ and trace logs."""
 
 from .. import codes
 from .jit import cold
+from .paths import count
 
 
 @cold
@@ -23,7 +24,7 @@ def write_row(st, out, rk, r, tick):
 def terminated(st, rk, r, kp):
     """Reason code (codes.REASONS) if the run stops now (checked at the end of a tick),
     else codes.RUNNING."""
-    K = kp.n_areas
+    K = count(kp)  # options
     alive = rk.n[r, codes.ALIVE]
     if alive == 0:
         return codes.EXTINCT

@@ -305,7 +305,7 @@ def _accuracy_over_time_section(rep: Report, w: _Writer, keys: list[str], algori
     if "timeseries" not in ds.tables:
         rep.sections_skipped["accuracy_over_time"] = "the timeseries table was not recorded"
         return
-    derived = {"env", "rates", "termination", "n_areas", "correct_area"}
+    derived = {"env", "rates", "termination", "n_areas", "n_options", "correct_area"}
     base_keys = [k for k in keys if k not in derived and not re.fullmatch(r"rate_\d+", k)]
     if "algorithm" not in base_keys:
         base_keys.insert(0, "algorithm")
@@ -323,9 +323,10 @@ def _accuracy_over_time_section(rep: Report, w: _Writer, keys: list[str], algori
         if len(sel[series_keys].drop_duplicates()) > MAX_SERIES:
             pooled = [k for k in series_keys if k != "algorithm"]
             series_keys = ["algorithm"]
-        n_areas = int(sel["n_areas"].max())
+        # robots per opinion: one column per option (the paths under ``paths``)
+        n_options = int(sel["n_options" if "n_options" in sel.columns else "n_areas"].max())
         ts = ds.load("timeseries", columns=["run_id", "tick", "n_undecided",
-                                            *(f"n_{k}" for k in range(n_areas))],
+                                            *(f"n_{k}" for k in range(n_options))],
                      run_ids=list(sel["run_id"]))
         if ts.empty:
             rep.notes.append(f"Fig. 3c ({s.label}): no timeseries rows")

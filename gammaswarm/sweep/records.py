@@ -231,8 +231,8 @@ def _runs(params, point: int, seed: int, first_rep: int, recs: list) -> tuple[li
         else:
             values = [int(getattr(r, c.source)) for r in recs]
         kind = {"int64": INT, "Int64": NULLABLE, "float64": FLOAT, "str": STR}[c.dtype]
-        if c.per_area:
-            for k in range(params.n_areas):
+        if c.per_area or c.per_option:  # per option: the paths under ``paths``, else the areas
+            for k in range(params.n_areas if c.per_area else params.n_options):
                 cols.append((f"{c.name}_{k}", kind, _array(kind, [v[k] for v in values])))
         elif kind == NULLABLE:
             cols.append((c.name, kind, _nullable_ints(values)))
@@ -257,7 +257,7 @@ def _stacked(point: int, first_rep: int, lengths, parts: list[tuple[str, str, li
 
 
 def _timeseries(params, point: int, first_rep: int, recs: list):
-    K = params.n_areas
+    K = params.n_options  # robots per opinion: one column per option
     counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
     parts = [("tick", INT, [r.ts_tick for r in recs]), ("n_undecided", INT, [c[:, K] for c in counts])]
     parts += [(f"n_{k}", INT, [c[:, k] for c in counts]) for k in range(K)]

@@ -147,7 +147,7 @@ class SweepSpec:
     points: Design           # DesignPoint, in index order (built on demand)
     design_keys: tuple       # parameters the design varies, in file order
     hash: str = ""           # of the identity (below), computed as the points are validated
-    max_areas: int = 2       # the most areas of any point
+    max_areas: int = 2       # the most areas (or options: paths) of any point
     rep_peak: int = 0        # bytes one repetition of the hungriest point needs (memory.py)
     rep_peak_point: int = 0  # that point
     rep_tables: int = 0      # bytes of the largest repetition's result tables
@@ -302,7 +302,7 @@ def _validate_points(spec: SweepSpec, limit: int | None = None) -> dict:
         values["rates"] = list(params.rates)
         digest.update(((b"," if index else b"")
                        + json.dumps(values, sort_keys=True, separators=(",", ":")).encode()))
-        max_areas = max(max_areas, params.n_areas)
+        max_areas = max(max_areas, params.n_areas, params.n_options)  # per-option columns too (paths)
         m = rep_memory(params, samples=samples, robots=robots, events=events, trace=trace,
                        signature=signature)
         if m.peak > peak:
