@@ -159,11 +159,11 @@ SCENARIOS: dict[str, dict] = {
     # estimator, and with the exploration phase
     # multi-cue areas (issue 23), two cues of weights 1 and 2: cues that agree (weighted
     # hazards 0.04 and 0.08), cues that conflict (equal unweighted totals 0.05; cue 0 favours
-    # area 1, cue 1 area 0; weighted 0.06 and 0.09) with sharing, and the baseline's
-    # weighted counts on the conflicting cues
+    # area 1, cue 1 area 0; weighted 0.06 and 0.09) with sharing and the exposure estimator
+    # (every cue of a visited area updated), and the baseline's weighted counts on them
     "cues_agree": _s(algorithm="dmmd", **(_EASY_CUES | dict(cue_rates=AGREE_CUES, cue_weights=[1, 2]))),
-    "cues_conflict_sharing": _s(algorithm="dmmd_sharing", **(_EASY_CUES | dict(cue_rates=CONFLICT_CUES,
-                                                                               cue_weights=[1, 2]))),
+    "cues_conflict_sharing": _s(algorithm="dmmd_sharing", **(_EASY_CUES | dict(
+        cue_rates=CONFLICT_CUES, cue_weights=[1, 2], estimator="exposure"))),
     "cues_baseline": _s(algorithm="baseline", **(_EASY_CUES | dict(cue_rates=CONFLICT_CUES,
                                                                    cue_weights=[1, 2])), **_BASE),
     "feedback_lost": _s(algorithm="dmmd", **(_EASY | dict(feedback_prob=0.6))),

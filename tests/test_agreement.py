@@ -114,7 +114,7 @@ R_REF = {"dmmd_difficult": 120, "opinion_termination": 120, "exposure": 120,
          "forget_exposure": 100, "false_alarms": 100, "forget": 120,
          # multi-cue areas: the twin's moment-matched intervals take scipy quantiles at
          # fractional shapes (300-600 ms per rep)
-         "cues_agree": 80, "cues_conflict_sharing": 80}
+         "cues_agree": 80, "cues_conflict_sharing": 100}
 FAST_FACTOR = 2
 SEED_REF = 101
 SEED_FAST = 202

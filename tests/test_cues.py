@@ -181,3 +181,22 @@ def test_each_cue_is_measured_as_a_single_cue(engine):
     # from-arrival samples of each cue as visits that saw that cue
     n_first = s[s["from_arrival"]].groupby("cue").size()
     assert n_first[0] > 0 and n_first[1] > 0
+
+
+def test_every_cue_is_its_own_weibull_renewal_process():
+    """hazard = weibull: each (area, cue) is a renewal process of its own with mean gap
+    1 / rate, so its count over T has mean rate * T up to the renewal constant
+    (CV^2 - 1) / 2 = -0.36 at shape 2 (Lorden), and is underdispersed (variance ~ CV^2 rate T
+    = 0.27 rate T for a regular process, against rate T for Poisson)."""
+    T, reps = 2000, 400
+    over = dict(SCENARIOS["cues_agree"], n_robots=1, termination="none", max_ticks=T, record_every=T,
+                hazard="weibull", weibull_shape=2.0)
+    ev = gs.simulate(over, reps=reps, seed=9, events=True).events
+    counts = ev.groupby(["rep", "area", "cue"]).size().unstack(["area", "cue"], fill_value=0)
+    from scenarios import AGREE_CUES
+    for k in range(2):
+        for c in range(2):
+            lam = AGREE_CUES[k][c] * T
+            x = counts[(k, c)].to_numpy()
+            assert abs(x.mean() - (lam - 0.36)) < 5 * math.sqrt(lam / reps), (k, c, x.mean(), lam)
+            assert x.var(ddof=1) < 0.5 * lam, (k, c)
