@@ -54,3 +54,23 @@ def sorted_table(out: Path, table: str = "runs") -> pd.DataFrame:
     keys = {"runs": ["run_id"], "timeseries": ["run_id", "tick"],
             "samples": ["run_id", "robot", "area", "tick"], "robots": ["run_id", "robot"]}[table]
     return df.sort_values(keys, kind="stable").reset_index(drop=True)
+
+
+def tasks_on_disk(out: Path) -> list:
+    """The tasks whose runs are in ``out/runs``: one per task file, those a block file's
+    footer lists (small tasks are written in blocks, gammaswarm/sweep/dataset.py)."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from gammaswarm.sweep.dataset import Task
+
+    tasks = []
+    for path in sorted((Path(out) / "runs").glob("*.parquet")):
+        task = Task.from_file(path.name)
+        if task is not None:
+            tasks.append(task)
+        elif path.name.startswith("tasks-"):
+            meta = json.loads(pq.read_schema(path).metadata[b"gammaswarm"])
+            tasks += [Task(*t) for t in meta["tasks"]]
+    return tasks

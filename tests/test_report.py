@@ -68,7 +68,7 @@ def cli(*args: str):
 def sweep_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("sweep")
     out = root / "data"
-    run_sweep(load_spec(write(root, SPEC)), out, workers=1)
+    run_sweep(load_spec(write(root, SPEC)), out, workers=1, blocks=False)  # a file per task
     return out
 
 
@@ -335,11 +335,14 @@ def test_a_partial_sweep_is_reported_with_a_warning_on_the_console(sweep_dir, tm
     manifest = json.loads((data / "manifest.json").read_text())
     (data / "manifest.json").write_text(json.dumps(manifest | {"complete": False}))
     first = sorted((data / "runs").iterdir())[0]
+    import pyarrow.parquet as pq
+    lost = pq.read_metadata(first).num_rows  # a task's runs, or a block of small tasks'
+    assert 0 < lost < 32
     first.unlink()
     for quiet in ([], ["--quiet"]):
         result = cli("report", data, "--out", tmp_path / "figs", "--dpi", "20", *quiet)
         assert result.exit_code == 0, result.output
-        assert "warning: the sweep is not complete: 28 of 32 runs are on disk" in result.stderr
+        assert f"warning: the sweep is not complete: {32 - lost} of 32 runs are on disk" in result.stderr
 
 
 # --- analysis ---------------------------------------------------------------------------

@@ -24,7 +24,7 @@ from gammaswarm.sensitivity.indices import noise
 from cli_support import one_line_exit_2
 
 sys.path.insert(0, str(Path(__file__).parent))
-from sweep_support import BASE, ROOT  # noqa: E402
+from sweep_support import BASE, ROOT, tasks_on_disk  # noqa: E402
 
 _register_subcommands()
 runner = CliRunner()
@@ -342,24 +342,27 @@ def test_end_to_end_through_the_cli(method, n, tmp_path):
     pd.testing.assert_frame_equal(nb.indices.reset_index(drop=True), indices, check_dtype=False)
 
 
-def test_resume_after_interruption_gives_the_same_study(tmp_path):
+def test_resume_after_interruption_gives_the_same_study(tmp_path, monkeypatch):
     """Delete what an interruption would not have written (half of the tasks, the
     analysis) and run the same command again: only those tasks run, and the runs and
     indices equal the uninterrupted study's."""
     path = tmp_path / "s.toml"
     path.write_text(SMALL.format(method="sobol", n=4))
     out = tmp_path / "out"
-    assert run_cli(path, out, "--workers", "2").exit_code == 0
+    with monkeypatch.context() as m:  # a file per task, so that half of them can be deleted
+        m.setattr("gammaswarm.sweep.dataset.BLOCK_TASK_BYTES", 0)
+        assert run_cli(path, out, "--workers", "2").exit_code == 0
     runs_before = pd.read_parquet(out / "runs").sort_values("run_id").reset_index(drop=True)
     indices_before = pd.read_parquet(out / "sensitivity" / "indices.parquet")
     files = sorted((out / "runs").glob("*.parquet"))
     for f in files[::2]:
         f.unlink()
+    kept = len(tasks_on_disk(out))  # small tasks are written in blocks of tasks
     shutil.rmtree(out / "sensitivity")
     (out / "sensitivity.toml").unlink()
     r = run_cli(path, out, "--workers", "1", "--block", "3")
     assert r.exit_code == 0, r.output
-    assert f"({len(files) - len(files[::2])} already done)" in r.output
+    assert 0 < kept and f"({kept} already done)" in r.output
     runs_after = pd.read_parquet(out / "runs").sort_values("run_id").reset_index(drop=True)
     pd.testing.assert_frame_equal(runs_after, runs_before)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "sensitivity" / "indices.parquet"), indices_before)

@@ -18,7 +18,7 @@ import pytest
 from gammaswarm.sweep import load_spec, run_sweep
 
 sys.path.insert(0, str(Path(__file__).parent))
-from sweep_support import BASE, sorted_table, write  # noqa: E402
+from sweep_support import BASE, sorted_table, tasks_on_disk, write  # noqa: E402
 
 # 48 tasks of ~50 ms each: long enough to be killed in the middle.
 SPEC = """
@@ -38,6 +38,13 @@ def sweep_command(spec: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "gammaswarm", "sweep", str(spec), "--out", str(out), "--quiet", *extra]
 
 
+def _tasks_done(out: Path) -> int:
+    try:
+        return len(tasks_on_disk(out))
+    except (OSError, KeyError, ValueError):  # a file renamed away under us: try again
+        return 0
+
+
 def start_and_wait_for_tasks(spec_file: Path, out: Path, tasks: int = 4, *extra: str) -> subprocess.Popen:
     """A 2-worker sweep in its own session, returned once ``tasks`` task files exist (and
     the sweep still runs)."""
@@ -45,7 +52,7 @@ def start_and_wait_for_tasks(spec_file: Path, out: Path, tasks: int = 4, *extra:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
-        if len(list((out / "runs").glob("task-*.parquet"))) >= tasks:
+        if _tasks_done(out) >= tasks:
             break
         time.sleep(0.01)
     if proc.poll() is not None:
@@ -64,7 +71,7 @@ def test_sigkill_mid_sweep_then_rerun_equals_uninterrupted(tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=30)
-    done = len(list((out / "runs").glob("task-*.parquet")))
+    done = _tasks_done(out)
     assert 4 <= done < n_tasks
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
 

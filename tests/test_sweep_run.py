@@ -18,7 +18,7 @@ from gammaswarm.result import OutputError
 from gammaswarm.sweep import load_spec, run_sweep
 
 sys.path.insert(0, str(Path(__file__).parent))
-from sweep_support import MIXED, sorted_table, write  # noqa: E402
+from sweep_support import MIXED, sorted_table, tasks_on_disk, write  # noqa: E402
 
 TABLES = ("runs", "timeseries", "samples", "robots")
 
@@ -30,9 +30,9 @@ def spec(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def serial(spec, tmp_path_factory):
-    """The sweep run in this process, one task after the other."""
+    """The sweep run in this process, one task after the other, a file per task."""
     out = tmp_path_factory.mktemp("serial") / "out"
-    run_sweep(spec, out, workers=1)
+    run_sweep(spec, out, workers=1, blocks=False)
     return out
 
 
@@ -45,7 +45,7 @@ def assert_same_dataset(a: Path, b: Path, tables=TABLES) -> None:
 def test_two_workers_and_another_block_size_give_the_same_dataset(spec, serial, tmp_path, processes):
     out = tmp_path / "out"
     run_sweep(spec.with_block(3), out, workers=2, processes=processes)
-    assert len(list((out / "runs").iterdir())) == 8  # 4 points x 2 blocks of 3
+    assert len(tasks_on_disk(out)) == 8  # 4 points x 2 blocks of 3
     assert_same_dataset(serial, out)
     assert "GAMMASWARM_THREADS" not in os.environ  # the thread backend restores the environment
 
@@ -220,7 +220,7 @@ def other_serial(tmp_path_factory):
     """The same design with another seed: valid files of another sweep."""
     tmp = tmp_path_factory.mktemp("other")
     other = load_spec(write(tmp, MIXED.replace("seed = 3", "seed = 4")))
-    run_sweep(other, tmp / "out", workers=1)
+    run_sweep(other, tmp / "out", workers=1, blocks=False)
     return tmp / "out"
 
 
@@ -262,8 +262,10 @@ def test_resume_verifies_every_table_of_every_task(spec, serial, other_serial, t
     assert kept.stat().st_mtime_ns == mtime
     assert_same_dataset(serial, out)
     for table in TABLES:
-        for path in (out / table).iterdir():
-            assert verify_task_file(path, spec.hash, Task.from_file(path.name), table) is None
+        for path in (out / table).iterdir():  # the kept task files and a block of the 6 new
+            task = Task.from_file(path.name) or [t for t in tasks_on_disk(out) if t not in map(
+                Task.from_file, (p.name for p in (out / "runs").iterdir()))]
+            assert verify_task_file(path, spec.hash, task, table) is None
     # and the damage is told apart from a sound file
     _zero_middle(out / "runs" / _file(3, 4, 5))
     assert verify_task_file(out / "runs" / _file(3, 4, 5), spec.hash, Task(3, 4, 2), "runs") == "unreadable"
@@ -382,3 +384,48 @@ def test_an_empty_table_gets_the_same_schema(serial):
     empty = conform_table(df.iloc[:0], 3, extra)
     assert pa.Schema.from_pandas(empty, preserve_index=False) == \
         pa.Schema.from_pandas(full, preserve_index=False)
+
+
+def test_small_tasks_are_written_in_blocks_and_resumed_block_by_block(spec, serial, tmp_path, monkeypatch):
+    """Tasks with small tables are handed back to the sweep process and written together,
+    a file per table for a block of tasks, its footer listing them: the dataset is that
+    of a file per task. A resume with another block size keeps the sound blocks, runs
+    again the tasks of a damaged or a lost one, and runs no repetition twice."""
+    import pyarrow.parquet as pq
+
+    from gammaswarm.sweep import dataset
+    from gammaswarm.sweep.dataset import Task, plan_tasks, verify_task_file
+
+    monkeypatch.setattr(dataset, "BLOCK_TASKS", 5)  # blocks of 5 of the 24 tasks (and 4)
+    monkeypatch.setattr(dataset, "BLOCK_SECONDS", 600.0)
+    out = tmp_path / "out"
+    assert run_sweep(spec.with_block(1), out, workers=2).tasks_done == 24
+    key = lambda t: (t.point, t.first_rep)  # noqa: E731
+    assert sorted(tasks_on_disk(out), key=key) == sorted(plan_tasks(spec.with_block(1)), key=key)
+    blocks = sorted(p.name for p in (out / "runs").glob("tasks-*.parquet"))
+    assert len(blocks) >= 5
+    for table in TABLES:
+        assert sorted(p.name for p in (out / table).iterdir()) == sorted(p.name for p in (out / "runs").iterdir())
+        for name in blocks:
+            meta = json.loads(pq.read_schema(out / table / name).metadata[b"gammaswarm"])
+            tasks = [Task(*t) for t in meta["tasks"]]
+            assert meta["spec_hash"] == spec.hash and meta["table"] == table and 2 <= len(tasks) <= 5
+            assert verify_task_file(out / table / name, spec.hash, tasks, table) is None
+            assert verify_task_file(out / table / name, spec.hash, tasks[1:], table) == "renamed or moved"
+    assert_same_dataset(serial, out)
+
+    # a block whose samples file is damaged, one whose runs file is lost, a leftover
+    damaged, lost, kept = blocks[0], blocks[1], blocks[2]
+    _zero_middle(out / "samples" / damaged)
+    (out / "runs" / lost).unlink()
+    (out / "timeseries" / ".tmp-x.tmp").write_bytes(b"PAR1")
+    mtime = (out / "runs" / kept).stat().st_mtime_ns
+    n_damaged = len(json.loads(pq.read_schema(out / "runs" / damaged).metadata[b"gammaswarm"])["tasks"])
+    sweep_dir = run_sweep(spec.with_block(2), out, workers=1)
+    assert any(f"{n_damaged} tasks on disk failed verification" in n and "samples file unreadable" in n
+               for n in sweep_dir.notes), sweep_dir.notes
+    assert (out / "runs" / kept).stat().st_mtime_ns == mtime
+    assert not list(out.rglob(".tmp-*"))
+    assert_same_dataset(serial, out)
+    runs = sorted_table(out)
+    assert len(runs) == spec.n_runs and runs["run_id"].is_unique

@@ -4,7 +4,8 @@ Layout of ``OUT``::
 
     sweep.toml            the spec as run (parses back to the same spec hash)
     manifest.json         spec hash, package version, tasks and runs total/done
-    runs/                 one Parquet file per task: task-p<point>-r<first>-r<last>.parquet
+    runs/                 one Parquet file per task: task-p<point>-r<first>-r<last>.parquet,
+                          or per block of small tasks: tasks-p<point>-r<first>-n<tasks>.parquet
     timeseries/           same file names (and samples/, robots/ when recorded)
     .lock                 held while a sweep writes here
 
@@ -13,10 +14,14 @@ Every file is written under a temporary dot-name and renamed, and the readers na
 worker only stages a task's files (temporary names); the sweep process publishes them by
 renaming, the other tables first and ``runs`` last, so a worker that outlives a killed
 sweep can never add a task. Each file's footer carries the spec hash, the task and the
-table. Resuming keeps a task only when every table it owes is there, readable to the
-last page (page checksums) and carries this sweep's hash and its own task key; anything
-else, and what a crash can leave (temporary files, tables of a task whose runs file is
-missing), is deleted and run again.
+table. Small tasks (tables under ``BLOCK_TASK_BYTES``, handed back to the sweep process)
+are written together: one file per table for a block of tasks, its footer listing them
+(``tasks``), at the latest ``BLOCK_SECONDS`` after the first of them finished, so a
+one-repetition task costs no Parquet file and fsync of its own. Resuming keeps a task
+(or a block) only when every table it owes is there, readable to the last page (page
+checksums) and carries this sweep's hash and its own task keys; anything else, and what
+a crash can leave (temporary files, tables of a task whose runs file is missing), is
+deleted and run again.
 """
 
 from __future__ import annotations
@@ -41,12 +46,22 @@ if TYPE_CHECKING:  # loaded by the functions that take or make DataFrames: a swe
 
 __all__ = ["Task", "SweepDir", "plan_tasks", "iter_tasks", "count_tasks", "conform_table", "conform_arrow",
            "design_columns", "summarize", "summary_rows", "stage_task_files", "publish_task_files",
-           "write_task_files", "verify_task_file"]
+           "write_task_files", "verify_task_file", "write_block_files", "block_name", "is_task_file"]
 
 MANIFEST = "manifest.json"
 SPEC_FILE = "sweep.toml"
 LOCK = ".lock"
 _TASK_FILE = re.compile(r"^task-p(\d+)-r(\d+)-r(\d+)\.parquet$")
+_BLOCK_FILE = re.compile(r"^tasks-p(\d+)-r(\d+)-n(\d+)\.parquet$")
+#: a task whose tables take at most this many bytes is handed back to the sweep process
+#: and written in a block with others (threads and this process; worker processes and
+#: Dask keep one file per task, or batch what they send back)
+BLOCK_TASK_BYTES = 1 << 20
+#: a block is written once it holds this many tasks or bytes, or this long after its
+#: first task finished
+BLOCK_TASKS = 1024
+BLOCK_BYTES = 8 << 20
+BLOCK_SECONDS = 0.5
 _FAMILY = re.compile(r"^(.+)_(\d+)$")
 
 
@@ -303,10 +318,68 @@ def write_task_files(out: Path, task: Task, tables: dict, spec_hash: str) -> Non
     publish_task_files(out, task, stage_task_files(out, task, tables, spec_hash))
 
 
-def verify_task_file(path: Path, spec_hash: str, task: Task, table: str) -> str | None:
-    """None when ``path`` is a complete, readable ``table`` file of ``task`` written by the
-    sweep with ``spec_hash``; otherwise why not, in a few words."""
+def block_name(tasks: list[Task]) -> str:
+    """The file stem of a block of tasks (sorted): its first task and how many."""
+    first = tasks[0]
+    return f"tasks-p{first.point:05d}-r{first.first_rep:06d}-n{len(tasks):06d}"
+
+
+def is_task_file(filename: str) -> bool:
+    """A task's or a block's file name."""
+    return bool(_TASK_FILE.match(filename) or _BLOCK_FILE.match(filename))
+
+
+def _block_metadata(spec_hash: str, tasks: list[Task], table: str) -> dict:
+    return {"spec_hash": spec_hash, "table": table, "tasks": [[t.point, t.first_rep, t.reps] for t in tasks]}
+
+
+def write_block_files(out: Path, tasks: list[Task], tables: list[dict], spec_hash: str) -> str:
+    """Write the tables of several tasks (sorted, one schema per table) as one file per
+    table, each fsynced under a temporary name, then renamed, ``runs`` last; return the
+    block's file name."""
+    import pyarrow as pa
+
+    name = block_name(tasks)
+    staged: dict[str, str] = {}
+    try:
+        for table in tables[0]:
+            joined = pa.concat_tables([t[table] for t in tables])
+            tmp = stage_table(joined, out / table / f"{name}.parquet", _block_metadata(spec_hash, tasks, table))
+            staged[table] = tmp.name
+            del joined
+    except BaseException:
+        for table, tmp in staged.items():
+            (out / table / tmp).unlink(missing_ok=True)
+        raise
+    for table in sorted(staged, key=lambda n: n == "runs"):
+        os.replace(out / table / staged[table], out / table / f"{name}.parquet")
+    return f"{name}.parquet"
+
+
+def _block_tasks(path: Path) -> list[Task] | None:
+    """The tasks a block's runs file lists in its footer (None: unreadable)."""
     import pyarrow.parquet as pq
+
+    try:
+        raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY)
+        tasks = [Task(int(p), int(f), int(r)) for p, f, r in json.loads(raw)["tasks"]]
+    except Exception:  # any damage: the block is run again
+        return None
+    if not tasks or any(t.reps < 1 or t.first_rep < 0 or t.point < 0 for t in tasks) or \
+            tasks != sorted(tasks, key=lambda t: (t.point, t.first_rep)) or \
+            f"{block_name(tasks)}.parquet" != path.name:
+        return None
+    return tasks
+
+
+def verify_task_file(path: Path, spec_hash: str, task: Task | list[Task], table: str) -> str | None:
+    """None when ``path`` is a complete, readable ``table`` file of ``task`` (or of the
+    block of tasks ``task``, a list) written by the sweep with ``spec_hash``; otherwise
+    why not, in a few words."""
+    import pyarrow.parquet as pq
+
+    block = isinstance(task, list)
+    reps = sum(t.reps for t in task) if block else task.reps
 
     try:
         with open(path, "rb") as fh:
@@ -317,9 +390,13 @@ def verify_task_file(path: Path, spec_hash: str, task: Task, table: str) -> str 
             meta = json.loads(raw)
             if not isinstance(meta, dict) or meta.get("spec_hash") != spec_hash:
                 return "from another sweep"
-            if meta.get("task") != task.name or meta.get("table") != table:
+            if block:
+                if meta.get("tasks") != _block_metadata(spec_hash, task, table)["tasks"] or \
+                        meta.get("table") != table:
+                    return "renamed or moved"
+            elif meta.get("task") != task.name or meta.get("table") != table:
                 return "renamed or moved"
-            if table == "runs" and pf.metadata.num_rows != task.reps:
+            if table == "runs" and pf.metadata.num_rows != reps:
                 return "incomplete"
             for _ in pf.iter_batches(batch_size=65536):  # every page, checksums verified
                 pass
@@ -354,6 +431,10 @@ class SweepDir:
         self.runs_done = 0
         self.tasks_total = 0
         self._last_manifest = 0.0
+        self.block = True           # write small tasks handed back together (BLOCK_*)
+        self._pending: list = []    # (task, tables) of finished tasks not yet written
+        self._pending_bytes = 0
+        self._pending_since = 0.0
 
     # identity ------------------------------------------------------------------------
     def _read_manifest(self) -> dict | None:
@@ -382,7 +463,7 @@ class SweepDir:
         import pyarrow.parquet as pq
 
         hashes = set()
-        for path in (self.out / "runs").glob("task-*.parquet") if (self.out / "runs").is_dir() else ():
+        for path in (self.out / "runs").glob("task*.parquet") if (self.out / "runs").is_dir() else ():
             try:
                 raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY)
                 hashes.add(json.loads(raw).get("spec_hash") if raw else None)
@@ -463,48 +544,73 @@ class SweepDir:
     def _clean_and_scan(self) -> Done:
         """Keep the tasks whose every table verifies; delete everything else a task or an
         interruption left; return the repetitions done per point as intervals."""
+        import bisect
+
         n_points, reps = len(self.spec.points), self.spec.reps
         runs_dir = self.out / "runs"
-        found = []
+        units: list[tuple[str, list[Task] | None, bool]] = []  # file name, its tasks, a block
         for path in runs_dir.iterdir() if runs_dir.is_dir() else ():
             task = Task.from_file(path.name)
             if task is not None:
-                found.append(task)
-        found.sort(key=lambda t: (t.point, t.first_rep, t.reps))
-        done: Done = {}
+                units.append((path.name, [task], False))
+            elif _BLOCK_FILE.match(path.name):
+                units.append((path.name, _block_tasks(path), True))
+        units.sort(key=lambda u: ((u[1][0].point, u[1][0].first_rep, u[1][0].reps) if u[1] else (-1, -1, -1), u[0]))
+        taken: dict[int, list[tuple[int, int]]] = {}  # point -> sorted [first, end) kept
         finished: set[str] = set()
         rejected: dict[str, int] = {}
-        for task in found:
-            intervals = done.get(task.point, [])
+        tasks_done = 0
+        for name, tasks, block in units:
             reason = None
-            if task.point >= n_points or task.first_rep + task.reps > reps:
+            if tasks is None:
+                reason = "runs file unreadable"
+            elif any(t.point >= n_points or t.first_rep + t.reps > reps for t in tasks):
                 reason = "outside the design"
-            elif intervals and task.first_rep < intervals[-1][1]:
-                reason = "overlapping another task"
             else:
-                for table in self.tables:
-                    why = verify_task_file(self.out / table / f"{task.name}.parquet", self.spec.hash,
-                                           task, table)
-                    if why:
-                        reason = f"{table} file {why}"
+                mine: dict[int, list[tuple[int, int]]] = {}  # sorted, as a block's tasks are
+                for t in tasks:
+                    iv = (t.first_rep, t.first_rep + t.reps)
+                    kept = taken.get(t.point, [])
+                    i = bisect.bisect_right(kept, iv)
+                    own = mine.get(t.point)
+                    if (i > 0 and kept[i - 1][1] > iv[0]) or (i < len(kept) and kept[i][0] < iv[1]) \
+                            or (own and own[-1][1] > iv[0]):
+                        reason = "overlapping another task"
                         break
+                    mine.setdefault(t.point, []).append(iv)
+                if reason is None:
+                    for table in self.tables:
+                        why = verify_task_file(self.out / table / name, self.spec.hash,
+                                               tasks if block else tasks[0], table)
+                        if why:
+                            reason = f"{table} file {why}"
+                            break
             if reason:
                 for table in TABLES:
-                    (self.out / table / f"{task.name}.parquet").unlink(missing_ok=True)
-                rejected[reason] = rejected.get(reason, 0) + 1
+                    (self.out / table / name).unlink(missing_ok=True)
+                rejected[reason] = rejected.get(reason, 0) + (len(tasks) if tasks else 1)
                 continue
-            if intervals and intervals[-1][1] == task.first_rep:
-                intervals[-1] = (intervals[-1][0], task.first_rep + task.reps)
-            else:
-                intervals.append((task.first_rep, task.first_rep + task.reps))
-            done[task.point] = intervals
-            finished.add(f"{task.name}.parquet")
+            for point, intervals in mine.items():
+                merged = taken.setdefault(point, [])
+                for iv in intervals:
+                    bisect.insort(merged, iv)
+            finished.add(name)
+            tasks_done += len(tasks)
+        done: Done = {}
+        for point, intervals in taken.items():
+            joined: list[tuple[int, int]] = []
+            for first, end in intervals:
+                if joined and joined[-1][1] == first:
+                    joined[-1] = (joined[-1][0], end)
+                else:
+                    joined.append((first, end))
+            done[point] = joined
         for folder in (self.out, *(self.out / t for t in TABLES)):
             if not folder.is_dir():
                 continue
             for path in folder.iterdir():
                 leftover = path.name.startswith(".tmp-")
-                orphan = (folder.name in TABLES[1:] and Task.from_file(path.name) is not None
+                orphan = (folder.name in TABLES[1:] and is_task_file(path.name)
                           and path.name not in finished)
                 if leftover or orphan:
                     path.unlink()
@@ -513,7 +619,7 @@ class SweepDir:
             why = ", ".join(f"{count} {reason}" for reason, count in sorted(rejected.items()))
             self.notes.append(f"{n} task{'s' if n > 1 else ''} on disk failed verification and "
                               f"will be run again ({why})")
-        self.tasks_done = len(finished)
+        self.tasks_done = tasks_done
         self.runs_done = sum(end - first for intervals in done.values() for first, end in intervals)
         return done
 
@@ -552,29 +658,73 @@ class SweepDir:
 
     def task_done(self, task: Task, tables: dict | None = None,
                   staged: dict[str, str] | None = None) -> None:
-        """Count a finished task: write its ``tables``, or publish the files a worker
-        ``staged`` (:func:`stage_task_files`). Only this process publishes, so a worker
-        of a sweep that died cannot add a task."""
-        if tables is not None:
-            write_task_files(self.out, task, tables, self.spec.hash)
-        elif staged is not None:
+        """Count a finished task: publish the files a worker ``staged``
+        (:func:`stage_task_files`), or write its ``tables``: at once when it is large or
+        blocks are off, else with other small tasks in a block (:meth:`flush`). Only this
+        process publishes, so a worker of a sweep that died cannot add a task."""
+        if staged is not None:
             publish_task_files(self.out, task, staged)
-        self.tasks_done += 1
-        self.runs_done += task.reps
+            self._count(task)
+        elif tables is not None:
+            size = sum(t.nbytes for t in tables.values())
+            if not self.block or size > BLOCK_TASK_BYTES:
+                write_task_files(self.out, task, tables, self.spec.hash)
+                self._count(task)
+            else:
+                if not self._pending:
+                    self._pending_since = time.monotonic()
+                self._pending.append((task, tables))
+                self._pending_bytes += size
+        if self._pending and (len(self._pending) >= BLOCK_TASKS or self._pending_bytes >= BLOCK_BYTES
+                              or time.monotonic() - self._pending_since >= BLOCK_SECONDS):
+            self.flush()
         if time.monotonic() - self._last_manifest > 5.0:
             self.write_manifest()
 
+    def _count(self, task: Task) -> None:
+        self.tasks_done += 1
+        self.runs_done += task.reps
+
+    def flush(self) -> None:
+        """Write the small tasks waiting for a block: one block per set of tasks whose
+        tables share their schemas (one task alone: its own file)."""
+        pending, self._pending, self._pending_bytes = self._pending, [], 0
+        groups: list[tuple[list, list]] = []  # (schemas, [(task, tables)])
+        for task, tables in pending:
+            schemas = [tables[name].schema for name in self.tables]
+            for have, members in groups:  # compared, not hashed (pyarrow 15)
+                if all(a.equals(b, check_metadata=True) for a, b in zip(have, schemas)):
+                    members.append((task, tables))
+                    break
+            else:
+                groups.append((schemas, [(task, tables)]))
+        del pending
+        while groups:
+            _, members = groups.pop(0)
+            members.sort(key=lambda m: (m[0].point, m[0].first_rep))
+            if len(members) == 1:
+                write_task_files(self.out, members[0][0], members[0][1], self.spec.hash)
+            else:
+                write_block_files(self.out, [m[0] for m in members], [m[1] for m in members], self.spec.hash)
+            for task, _ in members:
+                self._count(task)
+
     def close(self, complete: bool) -> None:
         try:
+            if self._pending:
+                try:
+                    self.flush()
+                except Exception:
+                    if complete:
+                        raise
+                    # stopping anyway: what was not written runs again on resume
             if self.out.is_dir():
                 self.write_manifest(complete=complete)
         finally:
+            self._pending = []
             if self._lock_fd is not None:
                 os.close(self._lock_fd)
                 self._lock_fd = None
-
-
-SUMMARY_COLUMNS = ("runs", "accuracy_mean", "end_tick_median", "timeouts", "events_median")
 
 
 def _numbers(column) -> np.ndarray:

@@ -46,6 +46,7 @@ from typing import Iterable, Iterator
 
 from ..params import ConfigError, Params
 from ..system import usable_cores
+from . import dataset
 from .dataset import SweepDir, Task, count_tasks, design_columns, iter_tasks, stage_task_files
 from .spec import SweepSpec
 
@@ -71,6 +72,7 @@ class TaskInput:
     extra: dict          # constant columns for the non-runs tables
     out: str | None      # the worker stages the task's files there; None: send them back
     spec_hash: str = ""  # written into every file's footer
+    hand_back: int = 0   # tables of at most this many bytes are returned, not staged in out
 
 
 @dataclass
@@ -103,7 +105,7 @@ def run_task(inp: TaskInput) -> TaskOutput:
     tables = parts[0] if len(parts) == 1 else {
         name: pa.concat_tables([part[name] for part in parts]) for name in parts[0]}
     del parts
-    if inp.out is not None:
+    if inp.out is not None and sum(t.nbytes for t in tables.values()) > inp.hand_back:
         staged = stage_task_files(Path(inp.out), t, tables, inp.spec_hash)
         return TaskOutput(t, None, time.perf_counter() - t0, staged)
     return TaskOutput(t, tables, time.perf_counter() - t0)
@@ -476,14 +478,17 @@ class Reporter:
     def stop(self) -> None: ...
 
 
-def task_inputs(spec: SweepSpec, tasks: Iterable[Task], out: str | os.PathLike | None = None) -> Iterator[TaskInput]:
+def task_inputs(spec: SweepSpec, tasks: Iterable[Task], out: str | os.PathLike | None = None,
+                hand_back: int = 0) -> Iterator[TaskInput]:
     """The :class:`TaskInput` of each of ``tasks`` of ``spec``: files staged in ``out``
-    (a sweep directory), or tables handed back when ``out`` is None."""
+    (a sweep directory; tables of at most ``hand_back`` bytes handed back all the same),
+    or tables handed back when ``out`` is None."""
     target = None if out is None else str(out)
     for task in tasks:
         yield TaskInput(task=task, params=spec.points[task.point].params, seed=spec.seed,
                         engine=spec.engine, record=spec.record, max_areas=spec.max_areas,
-                        extra=design_columns(spec, task.point), out=target, spec_hash=spec.hash)
+                        extra=design_columns(spec, task.point), out=target, spec_hash=spec.hash,
+                        hand_back=hand_back)
 
 
 def run_tasks(inputs: Iterable[TaskInput], *, workers: int | None = None, scheduler: str | None = None,
@@ -506,16 +511,19 @@ def run_tasks(inputs: Iterable[TaskInput], *, workers: int | None = None, schedu
 
 def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = None,
               scheduler: str | None = None, client=None, overwrite: bool = False,
-              reporter: Reporter | None = None, processes: bool = False) -> SweepDir:
+              reporter: Reporter | None = None, processes: bool = False, blocks: bool = True) -> SweepDir:
     """Run (or finish) ``spec`` into ``out``; returns the directory once every task is on
     disk. Rerunning after any interruption completes only the missing tasks. Local tasks
     run on ``workers`` threads of this process (default: one per core), or on as many
-    worker processes with ``processes``; ``scheduler``/``client``: on Dask."""
+    worker processes with ``processes``; ``scheduler``/``client``: on Dask. ``blocks``:
+    small tasks on threads, in this process or on Dask are written together, a file per
+    block of tasks (``dataset.BLOCK_*``); False: one file per task."""
     reporter = reporter or Reporter()
     workers = _check_workers(workers)
     local_workers = min(workers, count_tasks(spec))
     share = memory_plan(spec, local_workers, scheduler, client)
     sweep_dir = SweepDir(out, spec)
+    sweep_dir.block = blocks
     fresh = not sweep_dir.out.exists()
     done = sweep_dir.open(overwrite=overwrite)
     n_tasks = count_tasks(spec, done)
@@ -536,10 +544,14 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, workers: int | None = 
                        tasks_total=sweep_dir.tasks_total, tasks_done=sweep_dir.tasks_done,
                        runs_done=sweep_dir.runs_done, notes=sweep_dir.notes)
         if backend is not None:
-            inputs = task_inputs(spec, iter_tasks(spec, done), sweep_dir.out if backend.local_files else None)
+            # worker processes stage every task (nothing but file names in their pipe)
+            hand_back = dataset.BLOCK_TASK_BYTES if blocks and not isinstance(backend, ProcessBackend) else 0
+            inputs = task_inputs(spec, iter_tasks(spec, done), sweep_dir.out if backend.local_files else None,
+                                 hand_back=hand_back)
             for result in backend.map_unordered(inputs):
                 sweep_dir.task_done(result.task, result.tables, result.staged)
                 reporter.task_done(result.task, result.wall_s)
+        sweep_dir.flush()
         complete = True
     finally:
         reporter.stop()
