@@ -55,8 +55,21 @@ def _python(code: str, *args: str, plain: bool, extra_env: dict | None = None, t
                           cwd=ROOT, timeout=timeout)
 
 
+# the golden fingerprints and a sample of agreement scenarios (one per controller, the
+# rules and the extensions' runtime switches), under the plain engine
+PLAIN_TESTS = ["tests/test_risk.py::test_defaults_reproduce_golden_tables",
+               "tests/test_agreement.py::test_engine_matches_reference[dmmd_easy]",
+               "tests/test_agreement.py::test_engine_matches_reference[baseline_difficult]",
+               "tests/test_agreement.py::test_engine_matches_reference[sharing_easy]",
+               "tests/test_agreement.py::test_engine_matches_reference[false_alarms]",
+               "tests/test_agreement.py::test_engine_matches_reference[breakdowns]"]
+
+
 @pytest.mark.slow
-def test_the_plain_engine_gives_the_same_tables_for_every_algorithm_and_scenario():
+def test_the_plain_engine_gives_the_same_tables_and_holds_the_goldens_and_agreement():
+    """One test, so that the plain loop is compiled once (the first subprocess) and the
+    second loads it from Numba's cache: as two tests on two workers both compiled it at
+    once (~2x 2-4 min of a 2-core CI machine)."""
     plain = _python(TABLES_SCRIPT, str(HERE), plain=True)
     assert plain.returncode == 0, plain.stderr[-3000:]
     warnings = [line for line in plain.stderr.splitlines() if line.startswith("gammaswarm:")]
@@ -69,19 +82,6 @@ def test_the_plain_engine_gives_the_same_tables_for_every_algorithm_and_scenario
     differ = sorted(name for name in want if got[name] != want[name])
     assert not differ, differ
 
-
-# the golden fingerprints and a sample of agreement scenarios (one per controller, the
-# rules and the extensions' runtime switches), under the plain engine
-PLAIN_TESTS = ["tests/test_risk.py::test_defaults_reproduce_golden_tables",
-               "tests/test_agreement.py::test_engine_matches_reference[dmmd_easy]",
-               "tests/test_agreement.py::test_engine_matches_reference[baseline_difficult]",
-               "tests/test_agreement.py::test_engine_matches_reference[sharing_easy]",
-               "tests/test_agreement.py::test_engine_matches_reference[false_alarms]",
-               "tests/test_agreement.py::test_engine_matches_reference[breakdowns]"]
-
-
-@pytest.mark.slow
-def test_goldens_and_agreement_hold_under_the_plain_engine():
     run = _python("import sys, pytest; sys.exit(pytest.main(sys.argv[1:]))",
                   "-q", "-n", "0", "-p", "no:cacheprovider", *PLAIN_TESTS, plain=True)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
