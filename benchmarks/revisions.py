@@ -57,6 +57,14 @@ EXTENSION_CASES = [
     # environment's weighted hazards (benchmarks/cues_speed.py)
     ("dmmd two cues", {"termination": "none", "algorithm": "dmmd", "cue_weights": [1, 2],
                        "cue_rates": [[2.5e-5, 1.25e-5], [5e-5, 2.5e-5]]}),
+    # paths (issue 23: a 4-path diamond within 2x of 4 areas of the paths' total rates;
+    # benchmarks/paths_speed.py)
+    ("dmmd 4 areas", {"algorithm": "dmmd", "termination": "none",
+                      "rates": [1 / 40000 + 1 / 40000, 1 / 40000 + 1 / 20000, 1 / 20000 + 1 / 40000,
+                                1 / 20000 + 1 / 20000]}),
+    ("dmmd paths diamond", {"algorithm": "dmmd", "termination": "none",
+                            "rates": [1 / 40000, 1 / 20000, 1 / 40000, 1 / 20000],
+                            "paths": [[0, 2], [0, 3], [1, 2], [1, 3]]}),
 ]
 
 _SCRIPT = textwrap.dedent("""

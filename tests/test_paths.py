@@ -35,8 +35,9 @@ def _same(a: pd.DataFrame, b: pd.DataFrame, drop=("paths",)) -> None:
     pd.testing.assert_frame_equal(a[cols], b[cols])
 
 
-@pytest.mark.parametrize("engine", ["fast", "reference"])
-@pytest.mark.parametrize("name", ["dmmd_easy", "baseline_easy"])
+@pytest.mark.parametrize("engine, name", [("fast", "dmmd_easy"), ("fast", "baseline_easy"),
+                                          ("reference", "dmmd_easy"), ("reference", "baseline_easy"),
+                                          ("reference", "sharing_easy")])
 def test_one_path_per_area_is_todays_run(engine, name):
     """paths = [[0], [1]] switches the paths code on and changes nothing."""
     sc = SCENARIOS[name] | dict(max_ticks=20_000)
