@@ -38,35 +38,45 @@ EXPLANATIONS: dict[str, str] = {
 
 EXPLANATIONS.update({
     "tp_memory": (
-        "Why: the limit is the largest worker process of the old process backend, measured at "
-        "6ec6735; the package alone (gammaswarm, pandas, pyarrow, Numba and the loaded run loops) "
-        "now takes about 275 MiB in any process, the 16 simulate calls in one process peak at "
-        "about 360 MiB, and a sweep on threads holds two tasks at once in its one process. "
-        "`--processes` (largest process about 380 MiB, twice the import cost in all) or "
-        "`--workers 1` (about 380 MiB) trade speed for less; the process tree is smaller on "
-        "threads than with worker processes (one import instead of three)."),
+        "Since issue 24's last part (sweep/records.py) a sweep process imports no pandas (~40 MiB): "
+        "a task's tables are built as Arrow from the engine's records, the summary is grouped "
+        "with Arrow and NumPy. Before/after in interleaved pairs (farm-bench, load 3.4): the "
+        "paper grid's sweep peaked at 298 MiB against 345 MiB for d0ec7fe, 256 one-repetition "
+        "points at 243 MiB against 340 MiB. The limit is the largest worker process of the old "
+        "process backend (6ec6735); what is left is the package (gammaswarm, pyarrow, Numba and "
+        "the loaded run loops, ~245 MiB with the 16 points run in one process without tables) "
+        "and two tasks' tables at once, so the margin is small (the engine's loops grew with "
+        "issue 23)."),
     "tp_fixed": (
-        "A net figure: the sweep runs two tasks at once with one engine thread each, which beats "
-        "the one process's split of each batch over two threads by more than its Python work "
-        "costs, so it can be negative. Gross, a task's Python work is per column (a runs table "
-        "has ~75: pandas builds it, conform_arrow converts it, Parquet encodes it, then an "
-        "fsync), about 15-25 ms on an idle core and several times that on the shared machine "
-        "(cProfile of run_task); on threads it overlaps the other task's engine. Less than "
-        "5 ms gross needs the runs table built as Arrow from the records without pandas "
-        "(not done)."),
+        "Gross is the figure the target means: CPU time spent on the machinery, per task. A "
+        "task's tables are built column by column from NumPy buffers (sweep/records.py, no "
+        "DataFrame; each runs table has ~80 columns) and small tasks' tables are written in "
+        "blocks (a Parquet file, fsync and rename per block, not per task: "
+        "sweep/dataset.py). Before, the same work (pandas tables, conform_arrow, a Parquet "
+        "file and an fsync per task) was 15-25 ms a task on an idle core (cProfile of "
+        "run_task). The net figure can be negative: two tasks at once with one engine thread "
+        "each beat one process's split of every batch over both cores by more than the "
+        "machinery costs."),
     "tp_small": (
-        "Why: with one repetition of 10^4 ticks a task's engine part is under a millisecond, so "
-        "the sweep's per-task costs (its tables, their Parquet file, an fsync and a rename per "
-        "task, see the fixed cost per task) are the whole difference; the shared disk's fsync "
-        "latency counts fully here."),
+        "Why it is at the limit: the sweep's own figure scatters around it (two runs of the suite "
+        "this session: 1.43x and 1.53x; farm-bench pairs: 0.96x at load 6, 1.16x at load 3.5). "
+        "Before/after: d0ec7fe's sweep took 3.15x its simulate calls in the same session (256 "
+        "files, each with its Parquet write and fsync); this tree's sweep against d0ec7fe's: "
+        "0.57x wall, 0.56x CPU. With one repetition of 10^4 ticks a task's engine part is about "
+        "a millisecond; its Arrow tables cost ~1.5 ms of CPU, as the simulate calls' pandas "
+        "tables cost them, and that work is serial under the GIL (--workers 1 is as fast as two "
+        "threads, 1.03x). What remains is the command's fixed part on a 2-3 s run: the command "
+        "line's imports, the validation of 256 points, the blocks' bookkeeping, the summary."),
     "tp_paper": (
-        "Why: not found in the time of issue 24. The figure is noisy on the shared machine "
-        "(load 5-15 during these runs): two pairs of the same commands timed by hand at load "
-        "about 5 gave 0.98x and 1.34x (median 1.16x), against 1.27x for the old process "
-        "backend's replacement at load 12. The sweep pays, beyond the simulate calls, each "
-        "task's tables in the sweep's schema, their Parquet files with an fsync, the "
-        "summary read back from disk and its table, and two engine threads that share the "
-        "cores with the GIL-bound work of the other task."),
+        "Why: the sweep process costs about 0.3 s of CPU and 0.7 s of wall more than one process "
+        "of simulate calls, now mostly outside the tasks: the command line (typer, which loads "
+        "pydantic, rich, the spec's validation) and its exit; inside, run_sweep took 0.9-1.1x "
+        "the simulate calls' time (benchmarks/probe.py, 3 interleaved pairs). With the direct "
+        "process at 2.2-3 s on a lightly loaded machine that fixed part alone is 1.1-1.3x, and "
+        "the pairs scatter: two runs of the suite this session 1.82x and 1.51x (pairs 1.33 to "
+        "2.2), farm-bench 1.12x over 5 pairs at load 5 and 1.26x over 3 at load 3.5. "
+        "Before/after: d0ec7fe's sweep took 1.46x in the same session; this tree's against "
+        "d0ec7fe's: 0.80x wall, 0.84x CPU."),
 })
 
 COMMAND = "python -m benchmarks"
@@ -156,7 +166,7 @@ def evaluate_targets(results: dict) -> list[dict]:
             status = "PASS" if ok else "MISS"
             if not ok:
                 by = ratio if kind == "max" else 1 / ratio
-                status = f"MISS (by {by:.2g}x)"
+                status = f"MISS (by {by:.3g}x)"
             if quick or not judged:
                 status = "not judged (quick sizes)" if quick else "not judged"
         rows.append({"id": tid, "what": what, "limit": limit_text,
@@ -238,10 +248,17 @@ def evaluate_targets(results: dict) -> list[dict]:
                       f"{_s(x['engine_median_s'])} (Result.meta['wall_s'] of the same runs as simulate "
                       f"calls in one process, {_s(x['direct_median_s'])} in all)"),
            lambda x: f"{x['ratio_median']:.3g}x")
-    tp_row("tp_fixed", "sensitivity design: fixed cost per task beyond the engine", "< 5 ms",
-           "sensitivity", "fixed_ms_median", 5.0,
-           lambda x: "(run_sweep's wall time - the engine time of its runs) / tasks",
-           lambda x: f"{x['fixed_ms_median']:.3g} ms")
+    tp_row("tp_fixed", "sensitivity design: fixed cost per task beyond the engine (gross)", "< 5 ms",
+           "sensitivity", lambda x: x.get("gross_ms_median", x["fixed_ms_median"]), 5.0,
+           lambda x: ((f"gross: CPU time of each task's thread in run_task beyond api.run_records "
+                       f"(the engine's part: seeding, set-up, the compiled loop on threads of its own) "
+                       f"and of the sweep thread publishing and writing tasks, per task "
+                       f"(time.thread_time, benchmarks/probe.py); pairs "
+                       f"{', '.join(f'{g:.3g}' for g in x['gross_ms'])} ms. Net, (run_sweep's wall time - "
+                       f"the engine time of the same runs as simulate calls) / tasks: "
+                       f"{x['fixed_ms_median']:.3g} ms") if "gross_ms_median" in x else
+                      "(run_sweep's wall time - the engine time of its runs) / tasks"),
+           lambda x: f"{x.get('gross_ms_median', x['fixed_ms_median']):.3g} ms")
     for flag in ("--version", "--help"):
         tp_row(f"tp_start{flag}", f"`gammaswarm {flag}` / `python -c \"import numpy\"`", "<= 2.5x",
                "startup", lambda x, f=flag: x[f]["ratio_median"], 2.5,
@@ -544,7 +561,8 @@ def _section_throughput(tp) -> list[str]:
         rows.append([f"sensitivity design n = {x['n']}, {x['tasks']} tasks (inside the processes)",
                      _s(x["sweep_median_s"]), _s(x["direct_median_s"]), _s(x["engine_median_s"]),
                      f"{x['ratio_median']:.3g}x of the engine",
-                     f"fixed cost {x['fixed_ms_median']:.3g} ms a task"])
+                     f"fixed cost {x['fixed_ms_median']:.3g} ms a task net"
+                     + (f", {x['gross_ms_median']:.3g} ms gross" if "gross_ms_median" in x else "")])
     for flag, x in tp.get("startup", {}).items():
         rows.append([f"`gammaswarm {flag}` against `import numpy`", _s(x["a_median_s"]), _s(x["b_median_s"]),
                      "", f"{x['ratio_median']:.3g}x", ", ".join(f"{r:.3g}" for r in x["ratios"])])

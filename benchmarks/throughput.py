@@ -127,10 +127,17 @@ def measure_throughput(cfg: Config) -> dict:
                        s["rounds"], s["timeout_s"], fresh=out, a_json=True, b_json=True, warmup=s["warmup"])
         ratios = [p["a"]["wall_s"] / p["b"]["engine_s"] for p in pairs]
         fixed = [(p["a"]["wall_s"] - p["b"]["engine_s"]) / p["a"]["tasks"] for p in pairs]
+        # gross: the CPU time of each task's thread beyond the engine's records (which run on
+        # threads of their own) and of the sweep thread publishing and writing tasks
+        # (benchmarks/probe.py), per task
+        gross = [(p["a"]["task_cpu_s"] - p["a"]["records_cpu_s"] + p["a"]["sweep_thread_cpu_s"])
+                 / p["a"]["tasks"] for p in pairs]
         result["sensitivity"] = {
             "n": s["sensitivity_n"], "tasks": pairs[0]["a"]["tasks"], "runs": pairs[0]["a"]["runs"],
             "ratio_median": statistics.median(ratios), "ratios": ratios,
             "fixed_ms_median": statistics.median(fixed) * 1e3, "fixed_ms": [f * 1e3 for f in fixed],
+            "gross_ms_median": statistics.median(gross) * 1e3, "gross_ms": [g * 1e3 for g in gross],
+            "sweep_engine_median_s": statistics.median(p["a"]["engine_s"] for p in pairs),
             "sweep_median_s": statistics.median(p["a"]["wall_s"] for p in pairs),
             "engine_median_s": statistics.median(p["b"]["engine_s"] for p in pairs),
             "direct_median_s": statistics.median(p["b"]["wall_s"] for p in pairs),
