@@ -48,8 +48,10 @@ def _tasks_done(out: Path) -> int:
 def start_and_wait_for_tasks(spec_file: Path, out: Path, tasks: int = 4, *extra: str) -> subprocess.Popen:
     """A 2-worker sweep in its own session, returned once ``tasks`` task files exist (and
     the sweep still runs)."""
+    # blocks of small tasks written every 50 ms, not 0.5 s: the whole sweep takes about that
+    env = os.environ | {"GAMMASWARM_BLOCK_SECONDS": "0.05"}
     proc = subprocess.Popen(sweep_command(spec_file, out, "--workers", "2", *extra), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
         if _tasks_done(out) >= tasks:

@@ -318,6 +318,16 @@ def write_task_files(out: Path, task: Task, tables: dict, spec_hash: str) -> Non
     publish_task_files(out, task, stage_task_files(out, task, tables, spec_hash))
 
 
+def _block_seconds() -> float:
+    """BLOCK_SECONDS, or GAMMASWARM_BLOCK_SECONDS when set to a number >= 0 (the tests of
+    a killed sweep shorten it)."""
+    try:
+        value = float(os.environ["GAMMASWARM_BLOCK_SECONDS"])
+    except (KeyError, ValueError):
+        return BLOCK_SECONDS
+    return value if value >= 0 else BLOCK_SECONDS
+
+
 def block_name(tasks: list[Task]) -> str:
     """The file stem of a block of tasks (sorted): its first task and how many."""
     first = tasks[0]
@@ -676,7 +686,7 @@ class SweepDir:
                 self._pending.append((task, tables))
                 self._pending_bytes += size
         if self._pending and (len(self._pending) >= BLOCK_TASKS or self._pending_bytes >= BLOCK_BYTES
-                              or time.monotonic() - self._pending_since >= BLOCK_SECONDS):
+                              or time.monotonic() - self._pending_since >= _block_seconds()):
             self.flush()
         if time.monotonic() - self._last_manifest > 5.0:
             self.write_manifest()

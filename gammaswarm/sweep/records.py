@@ -90,7 +90,23 @@ def _array(kind: str, values, mask=None) -> pa.Array:
     return pa.Array.from_buffers(_ARROW[kind], len(data), [bitmap, pa.py_buffer(data)], nulls)
 
 
+_CONSTANTS: dict = {}
+
+
 def _constant(value, kind: str, n: int) -> pa.Array:
+    """``value`` repeated ``n`` times. Arrow arrays are immutable, so one is shared by
+    every table that needs it: the parameters a design does not vary are the same
+    columns task after task (keyed by ``repr``, so 0.0 and -0.0 stay apart)."""
+    key = (kind, n, type(value), repr(value))
+    arr = _CONSTANTS.get(key)
+    if arr is None:
+        if len(_CONSTANTS) >= 4096:
+            _CONSTANTS.clear()
+        arr = _CONSTANTS[key] = _make_constant(value, kind, n)
+    return arr
+
+
+def _make_constant(value, kind: str, n: int) -> pa.Array:
     if kind == STR:
         if value is None:
             return pa.nulls(n, pa.large_string())
