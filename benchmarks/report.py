@@ -38,15 +38,18 @@ EXPLANATIONS: dict[str, str] = {
 
 EXPLANATIONS.update({
     "tp_memory": (
-        "Since issue 24's last part (sweep/records.py) a sweep process imports no pandas (~40 MiB): "
+        "Three runs of the suite this session: 302, 293 and 327 MiB (the largest of 3 pairs each), "
+        "so the figure straddles the limit. Since issue 24's last part (sweep/records.py) a sweep "
+        "process imports no pandas (~40 MiB): "
         "a task's tables are built as Arrow from the engine's records, the summary is grouped "
         "with Arrow and NumPy. Before/after in interleaved pairs (farm-bench, load 3.4): the "
         "paper grid's sweep peaked at 298 MiB against 345 MiB for d0ec7fe, 256 one-repetition "
         "points at 243 MiB against 340 MiB. The limit is the largest worker process of the old "
         "process backend (6ec6735); what is left is the package (gammaswarm, pyarrow, Numba and "
         "the loaded run loops, ~245 MiB with the 16 points run in one process without tables) "
-        "and two tasks' tables at once, so the margin is small (the engine's loops grew with "
-        "issue 23)."),
+        "and two tasks' tables at once (the paper grid's largest timeseries are ~10 MiB a task, "
+        "and glibc's per-thread arenas keep what they once held), so the margin is small (the "
+        "engine's loops grew with issue 23). `--workers 1` peaks ~30 MiB lower."),
     "tp_fixed": (
         "Gross is the figure the target means: CPU time spent on the machinery, per task. A "
         "task's tables are built column by column from NumPy buffers (sweep/records.py, no "
@@ -58,8 +61,9 @@ EXPLANATIONS.update({
         "each beat one process's split of every batch over both cores by more than the "
         "machinery costs."),
     "tp_small": (
-        "Why it is at the limit: the sweep's own figure scatters around it (two runs of the suite "
-        "this session: 1.43x and 1.53x; farm-bench pairs: 0.96x at load 6, 1.16x at load 3.5). "
+        "The figure scatters around the limit: three runs of the suite this session gave 1.43x, "
+        "1.53x and 1.32x (the last on the final code, sweep/records.py sharing constant columns); "
+        "farm-bench pairs 0.96x at load 6, 1.16x at load 3.5. "
         "Before/after: d0ec7fe's sweep took 3.15x its simulate calls in the same session (256 "
         "files, each with its Parquet write and fsync); this tree's sweep against d0ec7fe's: "
         "0.57x wall, 0.56x CPU. With one repetition of 10^4 ticks a task's engine part is about "
@@ -73,8 +77,8 @@ EXPLANATIONS.update({
         "pydantic, rich, the spec's validation) and its exit; inside, run_sweep took 0.9-1.1x "
         "the simulate calls' time (benchmarks/probe.py, 3 interleaved pairs). With the direct "
         "process at 2.2-3 s on a lightly loaded machine that fixed part alone is 1.1-1.3x, and "
-        "the pairs scatter: two runs of the suite this session 1.82x and 1.51x (pairs 1.33 to "
-        "2.2), farm-bench 1.12x over 5 pairs at load 5 and 1.26x over 3 at load 3.5. "
+        "the pairs scatter: three runs of the suite this session 1.82x, 1.51x and 1.27x (pairs "
+        "1.25 to 2.2), farm-bench 1.12x over 5 pairs at load 5 and 1.26x over 3 at load 3.5. "
         "Before/after: d0ec7fe's sweep took 1.46x in the same session; this tree's against "
         "d0ec7fe's: 0.80x wall, 0.84x CPU."),
 })
