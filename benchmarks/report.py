@@ -42,7 +42,7 @@ EXPLANATIONS.update({
         "so the figure straddles the limit. Since issue 24's last part (sweep/records.py) a sweep "
         "process imports no pandas (~40 MiB): "
         "a task's tables are built as Arrow from the engine's records, the summary is grouped "
-        "with Arrow and NumPy. Before/after in interleaved pairs (farm-bench, load 3.4): the "
+        "with Arrow and NumPy. Before/after in interleaved whole-process pairs (A B A B, medians; load 3.4): the "
         "paper grid's sweep peaked at 298 MiB against 345 MiB for d0ec7fe, 256 one-repetition "
         "points at 243 MiB against 340 MiB. The limit is the largest worker process of the old "
         "process backend (6ec6735); what is left is the package (gammaswarm, pyarrow, Numba and "
@@ -63,7 +63,7 @@ EXPLANATIONS.update({
     "tp_small": (
         "The figure scatters around the limit: three runs of the suite this session gave 1.43x, "
         "1.53x and 1.32x (the last on the final code, sweep/records.py sharing constant columns); "
-        "farm-bench pairs 0.96x at load 6, 1.16x at load 3.5. "
+        "interleaved whole-process pairs (A B A B, medians) 0.96x at load 6, 1.16x at load 3.5. "
         "Before/after: d0ec7fe's sweep took 3.15x its simulate calls in the same session (256 "
         "files, each with its Parquet write and fsync); this tree's sweep against d0ec7fe's: "
         "0.57x wall, 0.56x CPU. With one repetition of 10^4 ticks a task's engine part is about "
@@ -78,7 +78,7 @@ EXPLANATIONS.update({
         "the simulate calls' time (benchmarks/probe.py, 3 interleaved pairs). With the direct "
         "process at 2.2-3 s on a lightly loaded machine that fixed part alone is 1.1-1.3x, and "
         "the pairs scatter: three runs of the suite this session 1.82x, 1.51x and 1.27x (pairs "
-        "1.25 to 2.2), farm-bench 1.12x over 5 pairs at load 5 and 1.26x over 3 at load 3.5. "
+        "1.25 to 2.2), interleaved whole-process pairs 1.12x over 5 pairs at load 5 and 1.26x over 3 at load 3.5. "
         "Before/after: d0ec7fe's sweep took 1.46x in the same session; this tree's against "
         "d0ec7fe's: 0.80x wall, 0.84x CPU."),
 })
