@@ -175,3 +175,12 @@ def test_warm_up_goes_to_the_least_sampled_segment():
     assert picks == {1, 2, 3}
     r.known = [9, 30, 20, 7]      # [0,2]: 9, [0,3]: 7, [1,2]: 20, [1,3]: 7
     assert {reference.dmmd_target(s, r) for _ in range(100)} == {1, 3}
+
+
+def test_animate_refuses_paths():
+    """animate draws areas as the options: a run with paths is refused in one line."""
+    from gammaswarm.animate.movie import movie_from_run
+    from gammaswarm.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="paths cannot be animated"):
+        movie_from_run(make_params(paths=[[0], [1]]))
