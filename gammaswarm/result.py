@@ -138,6 +138,27 @@ def _computed_columns(params: Params, r: RepRecord) -> dict:
     }
 
 
+def run_column_values(params: Params, recs: list[RepRecord]):
+    """(name, dtype, values) of each per-run output column (outputs.RUN_COLUMNS, the
+    per-area and per-option ones spread to ``name_k``), in the runs table's order: the one
+    source of both table builders, this module's pandas one and sweep/records.py's Arrow
+    one. ``values`` is a list, one per repetition; a tick column ("Int64") holds None where
+    the tick never came."""
+    computed = [_computed_columns(params, r) for r in recs]
+    for c in RUN_COLUMNS:
+        if not c.source:
+            values = [d[c.name] for d in computed]
+        elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
+            values = [v if (v := int(getattr(r, c.source))) >= 0 else None for r in recs]
+        else:
+            values = [int(getattr(r, c.source)) for r in recs]
+        if c.per_area or c.per_option:  # per option: the paths under ``paths``, else the areas
+            for k in range(params.n_areas if c.per_area else params.n_options):
+                yield f"{c.name}_{k}", c.dtype, [v[k] for v in values]
+        else:
+            yield c.name, c.dtype, values
+
+
 def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     """One row per repetition. Built column by column (a list of each column's values,
     the parameters' repeated): pandas converts each column once, where a list of row
@@ -149,22 +170,11 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
     cols: dict[str, list] = {"run_id": [run_id(point, rep) for rep in reps], "point": [point] * n,
                              "rep": list(reps), "seed": [seed] * n}
     cols.update({name: [value] * n for name, value in param_columns(params).items()})
-    computed = [_computed_columns(params, r) for r in recs]
     nullable = set()
-    for c in RUN_COLUMNS:
-        if not c.source:
-            values = [d[c.name] for d in computed]
-        elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
-            values = [v if (v := int(getattr(r, c.source))) >= 0 else None for r in recs]
-        else:
-            values = [int(getattr(r, c.source)) for r in recs]
-        if c.per_area or c.per_option:
-            for k in range(params.n_areas if c.per_area else params.n_options):
-                cols[f"{c.name}_{k}"] = [v[k] for v in values]
-        else:
-            cols[c.name] = values
-            if c.dtype == "Int64":
-                nullable.add(c.name)
+    for name, dtype, values in run_column_values(params, recs):
+        cols[name] = values
+        if dtype == "Int64":
+            nullable.add(name)
     return pd.DataFrame({name: pd.array(values, dtype="Int64") if name in nullable else values
                          for name, values in cols.items()}, index=pd.RangeIndex(n))
 

@@ -23,8 +23,7 @@ from functools import lru_cache
 import numpy as np
 import pyarrow as pa
 
-from ..outputs import RUN_COLUMNS
-from ..result import TRACE_PHASES, _computed_columns, param_columns, run_id
+from ..result import TRACE_PHASES, param_columns, run_column_values, run_id
 
 __all__ = ["task_tables"]
 
@@ -238,22 +237,9 @@ def _runs(params, point: int, seed: int, first_rep: int, recs: list) -> tuple[li
     for name, value in param_columns(params).items():
         kind = _kind_of(value)
         cols.append((name, kind, _constant(value, kind, n)))
-    computed = [_computed_columns(params, r) for r in recs]
-    for c in RUN_COLUMNS:
-        if not c.source:
-            values = [d[c.name] for d in computed]
-        elif c.dtype == "Int64":  # a tick, null where it is < 0 (never)
-            values = [v if (v := int(getattr(r, c.source))) >= 0 else None for r in recs]
-        else:
-            values = [int(getattr(r, c.source)) for r in recs]
-        kind = {"int64": INT, "Int64": NULLABLE, "float64": FLOAT, "str": STR}[c.dtype]
-        if c.per_area or c.per_option:  # per option: the paths under ``paths``, else the areas
-            for k in range(params.n_areas if c.per_area else params.n_options):
-                cols.append((f"{c.name}_{k}", kind, _array(kind, [v[k] for v in values])))
-        elif kind == NULLABLE:
-            cols.append((c.name, kind, _nullable_ints(values)))
-        else:
-            cols.append((c.name, kind, _array(kind, values)))
+    for name, dtype, values in run_column_values(params, recs):
+        kind = {"int64": INT, "Int64": NULLABLE, "float64": FLOAT, "str": STR}[dtype]
+        cols.append((name, kind, _nullable_ints(values) if kind == NULLABLE else _array(kind, values)))
     return cols, n
 
 
