@@ -8,6 +8,7 @@ from .. import codes
 from .jit import leaf, step
 
 from . import paths
+from .choice import separated, widest
 from .quantile import credible_interval
 
 
@@ -69,24 +70,12 @@ def opinion_of(st, r, i, n_areas):
     codes.UNDECIDED if none. At most one area can be so separated. (Once separated it is also the area
     with the highest mode b/(a+1) whenever each mode lies inside its interval, which at
     level 0.95 holds for every a > 0.13; below level 0.5 and a < 3.4 it need not.)"""
-    for k in range(n_areas):
-        lo = st.sep_lo[r, i, k]
-        sep = True
-        for j in range(n_areas):
-            if j != k and not lo > st.sep_hi[r, i, j]:
-                sep = False
-                break
-        if sep:
-            return k
-    return codes.UNDECIDED
+    return separated(st.sep_lo[r, i], st.sep_hi[r, i], n_areas)
 
 
 @step
 def widest_interval(st, r, i, n_areas):
-    w = 0.0
-    for k in range(n_areas):
-        w = max(w, st.hi[r, i, k] - st.lo[r, i, k])
-    return w
+    return widest(st.lo[r, i], st.hi[r, i], n_areas)
 
 
 @step

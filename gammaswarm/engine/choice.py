@@ -1,7 +1,8 @@
-"""Choosing among areas: extremes with uniformly random tie-breaks."""
+"""Choosing among options (areas, or paths): extremes with uniformly random tie-breaks,
+the option whose interval is separated from every other, the widest interval."""
 
 from .. import codes
-from .jit import leaf
+from .jit import leaf, step
 from .rng import randint
 
 
@@ -33,3 +34,28 @@ def argmax_random(values, n, rng):
 @leaf
 def argmin_random(values, n, rng):
     return _pick(values, n, rng, -1)
+
+
+@step
+def separated(lo, hi, n):
+    """The option k < n whose lo[k] exceeds every other option's hi; codes.UNDECIDED if
+    none (at most one can be)."""
+    for k in range(n):
+        low = lo[k]
+        sep = True
+        for j in range(n):
+            if j != k and not low > hi[j]:
+                sep = False
+                break
+        if sep:
+            return k
+    return codes.UNDECIDED
+
+
+@step
+def widest(lo, hi, n):
+    """The largest hi[k] - lo[k] over k < n."""
+    w = 0.0
+    for k in range(n):
+        w = max(w, hi[k] - lo[k])
+    return w

@@ -20,6 +20,7 @@ from .jit import step
 
 from .belief import add_to_window
 from .composite import matched_interval
+from .sensing import book_sample
 
 
 @step
@@ -75,18 +76,7 @@ def perceive(st, out, r, i, k, c, tick, kp):
     if kp.controller == codes.DMMD and kp.estimator == codes.INTERARRIVAL:
         st.cue_wa[r, i, c], st.cue_wb[r, i, c] = add_to_window(
             st, r, i, u, st.cue_wa[r, i, c], st.cue_wb[r, i, c], 1.0, float(x), kp)
-    if kp.rec_samples:
-        s = out.s_len[r]
-        if s < out.s_tick.shape[1]:
-            out.s_robot[r, s] = i
-            out.s_area[r, s] = u  # the unit: engine.run_batch splits it into area and cue
-            out.s_tick[r, s] = tick
-            out.s_x[r, s] = x
-            out.s_from[r, s] = first
-        out.s_len[r] = s + 1
-    out.events_observed[r] += 1
-    out.samples_area[r, k] += 1
-    out.n_changes[r] += 1
+    book_sample(out, r, i, k, u, tick, x, first, kp)  # the unit: run_batch splits it into area and cue
 
 
 @step

@@ -68,7 +68,6 @@ def _build(SWITCHES):
             r = todo[j]
 
             N = kp.n_robots
-            K = kp.n_areas
             O = paths.count(kp)  # options: the areas, or the paths (the undecided's slot of cnt)
             B = kp.robot_bits
             tally = st.scratch_i[r]

@@ -13,10 +13,10 @@ Every function here is called behind ``kp.paths_on`` (a switch of the "composite
 so a loop with the group off has none of this code.
 """
 
-from .. import codes
 from .jit import step
 
-from .choice import argmin_random
+from .choice import argmin_random, separated
+from .choice import widest as widest_of
 from .composite import matched_interval
 
 
@@ -69,25 +69,12 @@ def refresh_all(st, r, i, tab, kp):
 def opinion(st, r, i, kp):
     """The path whose lower end (at separation_level) exceeds every other path's upper
     end; codes.UNDECIDED if none (belief.opinion_of over paths)."""
-    P = kp.n_options
-    for p in range(P):
-        lo = st.opt_sep_lo[r, i, p]
-        sep = True
-        for q in range(P):
-            if q != p and not lo > st.opt_sep_hi[r, i, q]:
-                sep = False
-                break
-        if sep:
-            return p
-    return codes.UNDECIDED
+    return separated(st.opt_sep_lo[r, i], st.opt_sep_hi[r, i], kp.n_options)
 
 
 @step
 def widest(st, r, i, kp):
-    w = 0.0
-    for p in range(kp.n_options):
-        w = max(w, st.opt_hi[r, i, p] - st.opt_lo[r, i, p])
-    return w
+    return widest_of(st.opt_lo[r, i], st.opt_hi[r, i], kp.n_options)
 
 
 @step

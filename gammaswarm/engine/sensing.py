@@ -40,11 +40,20 @@ def perceive(st, out, r, i, k, tick, kp):
             else:
                 st.work_a[r, i], st.work_b[r, i] = add_to_window(
                     st, r, i, k, st.work_a[r, i], st.work_b[r, i], 1.0, float(x), kp)
+    book_sample(out, r, i, k, k, tick, x, first, kp)
+
+
+@step
+def book_sample(out, r, i, k, unit, tick, x, first, kp):
+    """The outputs of one sample x of robot i in area k at ``tick`` (``first``: the
+    visit's, or the cue's, first): its row of the samples record (area column ``unit``:
+    the area, or under cues the unit that engine.run_batch splits into area and cue) and
+    the counts."""
     if kp.rec_samples:
         s = out.s_len[r]
         if s < out.s_tick.shape[1]:
             out.s_robot[r, s] = i
-            out.s_area[r, s] = k
+            out.s_area[r, s] = unit
             out.s_tick[r, s] = tick
             out.s_x[r, s] = x
             out.s_from[r, s] = first
