@@ -431,9 +431,22 @@ def render_markdown(results: dict, png_name: str | None) -> str:
     out += _section_compile(M.get("compile"))
     out += _section_baselines(M.get("baselines"), M.get("batch"))
     out += _section_revisions(M.get("revisions"))
+    out += _section_notes()
     out += _section_calibrate(M.get("calibrate"))
     out += _section_method(results)
     return "\n".join(out).rstrip() + "\n"
+
+
+#: hand-run measurements (a study's own timing script, e.g. benchmarks/paths_speed.py), one
+#: Markdown file a section, kept in RESULTS.md in the order of their names whenever it is rendered
+NOTES = Path(__file__).resolve().parent / "notes"
+
+
+def _section_notes() -> list[str]:
+    out = []
+    for path in sorted(NOTES.glob("*.md")):
+        out += [path.read_text().rstrip(), ""]
+    return out
 
 
 def _section_calibrate(cb) -> list[str]:
