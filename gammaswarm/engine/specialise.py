@@ -10,7 +10,7 @@ executes: dmmd's first run compiles in under 10 s.
 Which loops (:func:`switches`): one per controller and per on/off state of each group of
 :data:`GROUPS`. A group whose switches are all off is folded to those constants; a group
 with any switch on stays runtime values (exactly the general loop's code for it). So a
-sweep needs at most 2 x 2**len(GROUPS) = 16 loops however many values it tries, and the
+sweep needs at most 2 x 2**len(GROUPS) = 32 loops (four groups) however many values it tries, and the
 paper's algorithms with nothing else switched on need two (baseline; every DMMD variant
 without the proposed rules: dmmd, dmmd_high_prior) plus one for the rules.
 
