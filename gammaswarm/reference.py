@@ -1008,21 +1008,7 @@ def hazards(s: RefState, t: int) -> None:
         if ev[k] == 0 and s.senses.fa_rate == 0.0:
             continue
         watchers = [r for r in s.bots if r.state == MEASURING and r.target == k]
-        for _ in range(ev[k]):          # each real event in turn
-            if s.events:
-                s.e_tick.append(t)
-                s.e_area.append(k)
-                s.e_watch.append(len(watchers))
-            hit = []
-            for r in watchers:
-                s.tot_exposed += 1
-                book(s, r, k, t, s.senses.detected(1))
-                # damage: each event exposed to destroys with damage_prob, on its own draw
-                if s.damage_rng is not None and s.damage_rng.random() < s.p.damage_prob:
-                    hit.append(r)
-            for r in hit:
-                destroy(s, r, t)
-                watchers.remove(r)
+        real_events(s, t, k, ev[k], watchers)
         if s.senses.fa_rate > 0.0:        # then this tick's false alarms of the survivors
             for r in watchers:
                 book(s, r, k, t, s.senses.false_alarms())
@@ -1038,21 +1024,30 @@ def cue_hazards(s: RefState, t: int, ev: list) -> None:
             continue
         k, c = divmod(u, C)
         watchers = [r for r in s.bots if r.state == MEASURING and r.target == k]
-        for _ in range(n):
-            if s.events:
-                s.e_tick.append(t)
-                s.e_area.append(k)
-                s.e_cue.append(c)
-                s.e_watch.append(len(watchers))
-            hit = []
-            for r in watchers:
-                s.tot_exposed += 1
-                book(s, r, k, t, 1, cue=c)
-                if s.damage_rng is not None and s.damage_rng.random() < s.p.damage_prob:
-                    hit.append(r)
-            for r in hit:
-                destroy(s, r, t)
-                watchers.remove(r)
+        real_events(s, t, k, n, watchers, cue=c)
+
+
+def real_events(s: RefState, t: int, k: int, n: int, watchers: list, cue: int | None = None) -> None:
+    """n real events of area k (of cue ``cue``, with cues) at tick t, each in turn to
+    every robot of ``watchers`` (those measuring k): perceived with detect_prob (every one
+    with cues), then damage, each exposure on its own draw; a destroyed robot leaves
+    ``watchers``."""
+    for _ in range(n):
+        if s.events:
+            s.e_tick.append(t)
+            s.e_area.append(k)
+            if cue is not None:
+                s.e_cue.append(cue)
+            s.e_watch.append(len(watchers))
+        hit = []
+        for r in watchers:
+            s.tot_exposed += 1
+            book(s, r, k, t, s.senses.detected(1) if cue is None else 1, cue=cue)
+            if s.damage_rng is not None and s.damage_rng.random() < s.p.damage_prob:
+                hit.append(r)
+        for r in hit:
+            destroy(s, r, t)
+            watchers.remove(r)
 
 
 # --- the tick ------------------------------------------------------------------------
