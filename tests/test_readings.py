@@ -127,8 +127,8 @@ def test_sticky_needs_a_vote(engine):
 
 # ================================================================ adoption, by hand
 
-AdoptState = namedtuple("AdoptState", ["opinion", "op_src", "cnt", "sep_lo", "sep_hi"])
-AdoptKp = namedtuple("AdoptKp", ["adopt_rule", "n_areas"])
+AdoptState = namedtuple("AdoptState", ["opinion", "op_src", "cnt", "sep_lo", "sep_hi", "opt_sep_lo", "opt_sep_hi"])
+AdoptKp = namedtuple("AdoptKp", ["adopt_rule", "n_areas", "paths_on", "n_options"])
 # belief states of a robot's two areas: (lo, hi) per area
 SEPARATED_0 = ((10.0, 20.0), (1.0, 5.0))    # area 0's interval above area 1's
 SEPARATED_1 = ((1.0, 5.0), (10.0, 20.0))
@@ -153,8 +153,9 @@ SEQUENCE = [
 @pytest.mark.parametrize("rule", ["belief_change", "sticky"])
 def test_adoption_rule_by_hand_engine(rule):
     st = AdoptState(np.full((1, 1), -1, np.int64), np.zeros((1, 1), np.int8),
-                    np.array([[0, 0, 1]], np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1, 2)))
-    kp = AdoptKp(codes.ADOPT_RULES[rule], 2)
+                    np.array([[0, 0, 1]], np.int64), np.zeros((1, 1, 2)), np.zeros((1, 1, 2)),
+                    np.zeros((1, 1, 2)), np.zeros((1, 1, 2)))  # the paths' (paths_on False)
+    kp = AdoptKp(codes.ADOPT_RULES[rule], 2, False, 2)
     for (kind, arg), want_bc, want_sticky in SEQUENCE:
         before = int(st.opinion[0, 0])
         if kind == "vote":
