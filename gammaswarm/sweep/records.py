@@ -137,6 +137,10 @@ def _pandas_version() -> str:
     return version("pandas")
 
 
+#: whether pyarrow's pandas metadata has the key "attributes" (DataFrame.attrs): from 22.0
+_WRITES_ATTRIBUTES = int(pa.__version__.split(".")[0]) >= 22
+
+
 def _logical(arrow_type) -> str:
     from pyarrow.pandas_compat import get_logical_type  # pure pyarrow: loads no pandas
 
@@ -148,9 +152,11 @@ def _schema(names: list[str], kinds: list[str]) -> pa.Schema:
     these columns and dtypes, its ``pandas`` metadata included."""
     columns = [{"name": name, "field_name": name, "pandas_type": _logical(_ARROW[kind]),
                 "numpy_type": kind, "metadata": None} for name, kind in zip(names, kinds)]
-    meta = {"index_columns": [], "column_indexes": [], "columns": columns, "attributes": {},
-            "creator": {"library": "pyarrow", "version": pa.__version__},
-            "pandas_version": _pandas_version()}
+    meta = {"index_columns": [], "column_indexes": [], "columns": columns}
+    if _WRITES_ATTRIBUTES:  # DataFrame.attrs in the metadata: pyarrow 22 on (apache/arrow#47147)
+        meta["attributes"] = {}
+    meta.update({"creator": {"library": "pyarrow", "version": pa.__version__},
+                 "pandas_version": _pandas_version()})
     return pa.schema([pa.field(name, _ARROW[kind]) for name, kind in zip(names, kinds)],
                      metadata={b"pandas": json.dumps(meta).encode("utf8")})
 
