@@ -179,7 +179,7 @@ def _runs_table(params: Params, point: int, seed: int, first_rep: int, recs: lis
                          for name, values in cols.items()}, index=pd.RangeIndex(n))
 
 
-def _stack(point: int, first_rep: int, lengths: list[int], columns: dict) -> pd.DataFrame:
+def _stack(point: int, first_rep: int, lengths: list[int], parts: list) -> pd.DataFrame:
     """One DataFrame from per-repetition column arrays (concatenated once, not per rep)."""
     import pandas as pd
 
@@ -188,47 +188,75 @@ def _stack(point: int, first_rep: int, lengths: list[int], columns: dict) -> pd.
     ids = np.array([run_id(point, int(r)) for r in reps], dtype=object)
     cols = {"run_id": np.repeat(ids, lengths), "point": np.full(int(lengths.sum()), point, dtype=np.int64),
             "rep": np.repeat(reps, lengths)}
-    for name, (parts, dtype) in columns.items():
-        cols[name] = np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype)
+    for name, dtype, arrays in parts:
+        cols[name] = np.concatenate(arrays).astype(dtype, copy=False) if arrays else np.zeros(0, dtype)
     return pd.DataFrame(cols)
 
 
+def record_parts(params: Params, table: str, recs: list[RepRecord]) -> tuple[list[int], list]:
+    """(rows per repetition, [(column, dtype, per-repetition arrays)]) of the record table
+    ``table`` (timeseries, samples, events, trace, robots) before run_id, point and rep:
+    the one source of this module's pandas tables and sweep/records.py's Arrow ones (each
+    then adds what its table has beyond: events' seed, trace's phase names, robots'
+    lost_tick)."""
+    if table == "timeseries":
+        K = params.n_options  # robots per opinion: one column per option
+        counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
+        parts = [("tick", "int64", [r.ts_tick for r in recs]), ("n_undecided", "int64", [c[:, K] for c in counts])]
+        parts += [(f"n_{k}", "int64", [c[:, k] for c in counts]) for k in range(K)]
+        parts += [("events", "int64", [r.ts_events for r in recs]),
+                  ("n_lost", "int64", [r.ts_lost if r.ts_lost is not None else np.zeros(len(r.ts_tick), np.int64)
+                                       for r in recs])]
+        return [len(r.ts_tick) for r in recs], parts
+    if table in ("samples", "events"):
+        rows = [getattr(r, table) for r in recs]
+        cue = [("cue", "int64")] if rows and "cue" in rows[0] else []  # with cues (cue_rates), after area
+        if table == "samples":
+            names = [("robot", "int64"), ("area", "int64")] + cue + [("tick", "int64"), ("x", "float64"),
+                                                                     ("from_arrival", "bool")]
+        else:
+            names = [("tick", "int64"), ("area", "int64")] + cue + [("watchers", "int64")]
+        return [len(d["tick"]) for d in rows], [(name, dtype, [d[name] for d in rows]) for name, dtype in names]
+    if table == "trace":
+        names = ("tick", "robot", "phase", "area", "opinion")
+        return [len(r.trace["tick"]) for r in recs], [(name, "int64", [r.trace[name] for r in recs]) for name in names]
+    K, N = params.n_areas, params.n_robots  # robots
+    parts = [("robot", "int64", [np.arange(N)] * len(recs)), ("opinion", "int64", [r.robots["opinion"] for r in recs])]
+    C = params.n_cues if params.cues else 1
+    for name, dtype in (("a", "float64"), ("b", "float64"), ("events", "int64"), ("visits", "int64")):
+        # with cues the belief is per (area, cue): a_<k>_<c>, b_<k>_<c>
+        per = C if name in ("a", "b") else 1
+        arrs = [np.asarray(r.robots[name]).reshape(N, K * per) for r in recs]
+        parts += [(f"{name}_{k}" if per == 1 else f"{name}_{k}_{c}", dtype, [a[:, k * per + c] for a in arrs])
+                  for k in range(K) for c in range(per)]
+    return [N] * len(recs), parts
+
+
+def robots_lost_tick(params: Params, recs: list[RepRecord]) -> np.ndarray:
+    """The robots table's lost_tick, -1 (null) while the robot lives."""
+    N = params.n_robots
+    return np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
+                           for r in recs]) if recs else np.zeros(0, np.int64)
+
+
 def _timeseries_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    K = params.n_options  # robots per opinion: one column per option
-    counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
-    columns = {"tick": ([r.ts_tick for r in recs], np.int64),
-               "n_undecided": ([c[:, K] for c in counts], np.int64)}
-    for k in range(K):
-        columns[f"n_{k}"] = ([c[:, k] for c in counts], np.int64)
-    columns["events"] = ([r.ts_events for r in recs], np.int64)
-    columns["n_lost"] = ([r.ts_lost if r.ts_lost is not None else np.zeros(len(r.ts_tick), np.int64)
-                          for r in recs], np.int64)
-    return _stack(point, first_rep, [len(r.ts_tick) for r in recs], columns)
+    return _stack(point, first_rep, *record_parts(params, "timeseries", recs))
 
 
-def _samples_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    # with cues (cue_rates) a "cue" column after "area"
-    cue = bool(recs) and "cue" in recs[0].samples
-    columns = {name: ([r.samples[name] for r in recs], dtype) for name, dtype in (
-        ("robot", np.int64), ("area", np.int64)) + ((("cue", np.int64),) if cue else ()) + (
-        ("tick", np.int64), ("x", np.float64), ("from_arrival", bool))}
-    return _stack(point, first_rep, [len(r.samples["tick"]) for r in recs], columns)
+def _samples_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    return _stack(point, first_rep, *record_parts(params, "samples", recs))
 
 
-def _events_table(point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
-    cue = bool(recs) and "cue" in recs[0].events  # with cues (cue_rates): the event's cue
-    columns = {name: ([r.events[name] for r in recs], np.int64)
-               for name in ("tick", "area") + (("cue",) if cue else ()) + ("watchers",)}
-    df = _stack(point, first_rep, [len(r.events["tick"]) for r in recs], columns)
+def _events_table(params: Params, point: int, seed: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+    df = _stack(point, first_rep, *record_parts(params, "events", recs))
     df.insert(3, "seed", np.full(len(df), seed, dtype=np.int64))
     return df
 
 
-def _trace_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
+def _trace_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     import pandas as pd
 
-    columns = {name: ([r.trace[name] for r in recs], np.int64) for name in ("tick", "robot", "phase", "area", "opinion")}
-    df = _stack(point, first_rep, [len(r.trace["tick"]) for r in recs], columns)
+    df = _stack(point, first_rep, *record_parts(params, "trace", recs))
     df["phase"] = pd.Series(np.asarray(TRACE_PHASES, dtype=object)[df["phase"].to_numpy()], dtype="str",
                             index=df.index)
     return df
@@ -237,21 +265,8 @@ def _trace_table(point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFr
 def _robots_table(params: Params, point: int, first_rep: int, recs: list[RepRecord]) -> pd.DataFrame:
     import pandas as pd
 
-    K, N = params.n_areas, params.n_robots
-    columns = {"robot": ([np.arange(N)] * len(recs), np.int64),
-               "opinion": ([r.robots["opinion"] for r in recs], np.int64)}
-    C = params.n_cues if params.cues else 1
-    for name, dtype in (("a", np.float64), ("b", np.float64), ("events", np.int64), ("visits", np.int64)):
-        # with cues the belief is per (area, cue): a_<k>_<c>, b_<k>_<c>
-        per = C if name in ("a", "b") else 1
-        arrs = [np.asarray(r.robots[name]).reshape(N, K * per) for r in recs]
-        for k in range(K):
-            for c in range(per):
-                col = f"{name}_{k}" if per == 1 else f"{name}_{k}_{c}"
-                columns[col] = ([a[:, k * per + c] for a in arrs], dtype)
-    df = _stack(point, first_rep, [N] * len(recs), columns)
-    lost = np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
-                           for r in recs]) if recs else np.zeros(0, np.int64)
+    df = _stack(point, first_rep, *record_parts(params, "robots", recs))
+    lost = robots_lost_tick(params, recs)
     df["lost_tick"] = pd.arrays.IntegerArray(lost, lost < 0)  # null while the robot lives
     return df
 
@@ -423,9 +438,9 @@ def build_result(params: Params, recs: list[RepRecord], *, point: int = 0, seed:
     """Assemble the tables of SPEC.md section 3 from per-repetition records."""
     runs = _runs_table(params, point, seed, first_rep, recs)
     ts = _timeseries_table(params, point, first_rep, recs)
-    samples = _samples_table(point, first_rep, recs) if recs and recs[0].samples is not None else None
+    samples = _samples_table(params, point, first_rep, recs) if recs and recs[0].samples is not None else None
     robots = _robots_table(params, point, first_rep, recs) if recs and recs[0].robots is not None else None
-    events = _events_table(point, seed, first_rep, recs) if recs and recs[0].events is not None else None
-    trace = _trace_table(point, first_rep, recs) if recs and recs[0].trace is not None else None
+    events = _events_table(params, point, seed, first_rep, recs) if recs and recs[0].events is not None else None
+    trace = _trace_table(params, point, first_rep, recs) if recs and recs[0].trace is not None else None
     return Result(params=params, runs=runs, timeseries=ts, samples=samples, robots=robots, events=events,
                   trace=trace, meta=meta or {})

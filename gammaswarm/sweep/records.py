@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 import pyarrow as pa
 
-from ..result import TRACE_PHASES, param_columns, run_column_values, run_id
+from ..result import TRACE_PHASES, param_columns, record_parts, robots_lost_tick, run_column_values, run_id
 
 __all__ = ["task_tables"]
 
@@ -265,55 +265,29 @@ def _stacked(point: int, first_rep: int, lengths, parts: list[tuple[str, str, li
 
 
 def _timeseries(params, point: int, first_rep: int, recs: list):
-    K = params.n_options  # robots per opinion: one column per option
-    counts = [np.asarray(r.ts_counts, dtype=np.int64).reshape(len(r.ts_tick), K + 1) for r in recs]
-    parts = [("tick", INT, [r.ts_tick for r in recs]), ("n_undecided", INT, [c[:, K] for c in counts])]
-    parts += [(f"n_{k}", INT, [c[:, k] for c in counts]) for k in range(K)]
-    parts += [("events", INT, [r.ts_events for r in recs]),
-              ("n_lost", INT, [r.ts_lost if r.ts_lost is not None else np.zeros(len(r.ts_tick), np.int64)
-                               for r in recs])]
-    return _stacked(point, first_rep, [len(r.ts_tick) for r in recs], parts)
+    return _stacked(point, first_rep, *record_parts(params, "timeseries", recs))
 
 
-def _samples(point: int, first_rep: int, recs: list):
-    cue = bool(recs) and "cue" in recs[0].samples  # with cues (cue_rates) a "cue" column after "area"
-    parts = [(name, kind, [r.samples[name] for r in recs]) for name, kind in (
-        ("robot", INT), ("area", INT)) + ((("cue", INT),) if cue else ()) + (
-        ("tick", INT), ("x", FLOAT), ("from_arrival", BOOL))]
-    return _stacked(point, first_rep, [len(r.samples["tick"]) for r in recs], parts)
+def _samples(params, point: int, first_rep: int, recs: list):
+    return _stacked(point, first_rep, *record_parts(params, "samples", recs))
 
 
-def _events(point: int, seed: int, first_rep: int, recs: list):
-    cue = bool(recs) and "cue" in recs[0].events  # with cues (cue_rates): the event's cue
-    parts = [(name, INT, [r.events[name] for r in recs])
-             for name in ("tick", "area") + (("cue",) if cue else ()) + ("watchers",)]
-    cols, n = _stacked(point, first_rep, [len(r.events["tick"]) for r in recs], parts)
+def _events(params, point: int, seed: int, first_rep: int, recs: list):
+    cols, n = _stacked(point, first_rep, *record_parts(params, "events", recs))
     cols.insert(3, ("seed", INT, _constant(seed, INT, n)))
     return cols, n
 
 
-def _trace(point: int, first_rep: int, recs: list):
-    names = ("tick", "robot", "phase", "area", "opinion")
-    parts = [(name, INT, [r.trace[name] for r in recs]) for name in names]
-    cols, n = _stacked(point, first_rep, [len(r.trace["tick"]) for r in recs], parts)
+def _trace(params, point: int, first_rep: int, recs: list):
+    cols, n = _stacked(point, first_rep, *record_parts(params, "trace", recs))
     i = [c[0] for c in cols].index("phase")
     cols[i] = ("phase", STR, _strings(TRACE_PHASES).take(cols[i][2]))
     return cols, n
 
 
 def _robots(params, point: int, first_rep: int, recs: list):
-    K, N = params.n_areas, params.n_robots
-    parts = [("robot", INT, [np.arange(N)] * len(recs)), ("opinion", INT, [r.robots["opinion"] for r in recs])]
-    C = params.n_cues if params.cues else 1
-    for name, kind in (("a", FLOAT), ("b", FLOAT), ("events", INT), ("visits", INT)):
-        # with cues the belief is per (area, cue): a_<k>_<c>, b_<k>_<c>
-        per = C if name in ("a", "b") else 1
-        arrs = [np.asarray(r.robots[name]).reshape(N, K * per) for r in recs]
-        parts += [(f"{name}_{k}" if per == 1 else f"{name}_{k}_{c}", kind, [a[:, k * per + c] for a in arrs])
-                  for k in range(K) for c in range(per)]
-    cols, n = _stacked(point, first_rep, [N] * len(recs), parts)
-    lost = np.concatenate([np.asarray(r.robots.get("lost_tick", np.full(N, -1)), dtype=np.int64)
-                           for r in recs]) if recs else np.zeros(0, np.int64)
+    cols, n = _stacked(point, first_rep, *record_parts(params, "robots", recs))
+    lost = robots_lost_tick(params, recs)
     cols.append(("lost_tick", NULLABLE, _array(NULLABLE, lost, lost < 0)))  # null while the robot lives
     return cols, n
 
@@ -329,13 +303,13 @@ def task_tables(params, recs: list, *, point: int, seed: int, first_rep: int, re
         if name == "timeseries":
             cols, n = _timeseries(params, point, first_rep, recs)
         elif name == "samples":
-            cols, n = _samples(point, first_rep, recs)
+            cols, n = _samples(params, point, first_rep, recs)
         elif name == "robots":
             cols, n = _robots(params, point, first_rep, recs)
         elif name == "events":
-            cols, n = _events(point, seed, first_rep, recs)
+            cols, n = _events(params, point, seed, first_rep, recs)
         elif name == "trace":
-            cols, n = _trace(point, first_rep, recs)
+            cols, n = _trace(params, point, first_rep, recs)
         else:
             raise ValueError(f"unknown table {name!r}")
         out[name] = _conform(cols, n, max_areas, extra)
