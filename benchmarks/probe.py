@@ -6,8 +6,9 @@
 FILE is a sweep file or a sensitivity file. ``direct`` imports gammaswarm and calls
 ``gammaswarm.simulate`` once per task of the sweep (the same design points and blocks
 of repetitions, in order), as a user would in one Python process; ``sweep`` runs the
-sweep into OUT with the default backend. Each prints one JSON line: the wall time of its
-runs (after imports and reading FILE), the engine's part (``Result.meta['wall_s']``,
+sweep into OUT with the default backend. Each prints one JSON line: ``calls_s``, the wall
+time of its runs (after imports and reading FILE; the process's own wall time, start-up
+and exit included, is the measuring side's), the engine's part (``Result.meta['wall_s']``,
 summed; direct only) and the number of tasks and runs.
 """
 
@@ -112,7 +113,7 @@ def main(argv: list[str]) -> int:
     else:
         raise SystemExit(f"unknown mode {mode!r}")
     wall = time.perf_counter() - t0
-    print(json.dumps({"mode": mode, "wall_s": wall, "engine_s": engine if mode == "direct" else None,
+    print(json.dumps({"mode": mode, "calls_s": wall, "engine_s": engine if mode == "direct" else None,
                       "tasks": len(tasks), "runs": spec.n_runs, "points": len(spec.points)}
                      | (gross if mode == "sweep" else {})))
     return 0

@@ -232,8 +232,9 @@ def evaluate_targets(results: dict) -> list[dict]:
     tp_row("tp_paper", "paper grid: `gammaswarm sweep sweeps/paper.toml` / its 16 `simulate` calls in "
            "one process", "<= 1.15x", "paper", "ratio_median", 1.15,
            lambda x: (f"median of {len(x['ratios'])} alternating pairs: sweep {_s(x['a_median_s'])}, "
-                      f"one process of simulate calls {_s(x['b_median_s'])} (engine {_s(x['engine_s'])}); "
-                      f"pairs {', '.join(f'{r:.3g}' for r in x['ratios'])}"),
+                      f"one process of simulate calls {_s(x['b_median_s'])} (engine {_s(x['engine_s'])}), "
+                      f"each whole process from start to exit; pairs {', '.join(f'{r:.3g}' for r in x['ratios'])}"
+                      + _calls_alone(x)),
            lambda x: f"{x['ratio_median']:.3g}x")
     tp_row("tp_memory", "paper grid: peak memory of the largest process", "<= 305 MiB", "paper",
            "peak_mib", 305.0,
@@ -243,7 +244,7 @@ def evaluate_targets(results: dict) -> list[dict]:
     tp_row("tp_small", "256 one-repetition points (10^4 ticks): sweep / 256 `simulate` calls", "<= 1.5x",
            "small", "ratio_median", 1.5,
            lambda x: (f"{x['points']} points: sweep {_s(x['a_median_s'])}, simulate calls "
-                      f"{_s(x['b_median_s'])} (engine {_s(x['engine_s'])})"),
+                      f"{_s(x['b_median_s'])} (engine {_s(x['engine_s'])}), whole processes" + _calls_alone(x)),
            lambda x: f"{x['ratio_median']:.3g}x")
     tp_row("tp_sensitivity", "sensitivity design: `run_sweep` / the engine time of its runs", "<= 1.3x",
            "sensitivity", "ratio_median", 1.3,
@@ -555,6 +556,14 @@ def _section_paper(pg) -> list[str]:
                       [[pg.get("rows"), _s(pg["warmup_s"]), _s(pg["median_s"]), len(pg["runs"]) - 1,
                         _bytes(pg.get("peak_rss_bytes")), _bytes(pg.get("peak_tree_rss_bytes"))]]))
     return out + [""]
+
+
+def _calls_alone(x: dict) -> str:
+    """The stricter figure: the command against the direct process's calls alone."""
+    if "calls_ratio_median" not in x:
+        return ""
+    return (f". Against the calls alone ({_s(x['b_calls_median_s'])}: the direct process's start-up, "
+            f"imports and exit left out, which the command pays): {x['calls_ratio_median']:.3g}x")
 
 
 def _section_throughput(tp) -> list[str]:

@@ -3,9 +3,12 @@ alternately (A B A B ...) on the same machine, so that a change in its load hits
 
 - ``paper``: ``gammaswarm sweep sweeps/paper.toml --out DIR`` (default workers, warm cache)
   against one Python process that imports gammaswarm and makes the same 16 ``simulate``
-  calls (``benchmarks/probe.py direct``); and the sweep's peak memory (largest process).
+  calls (``benchmarks/probe.py direct``), each whole process from start to exit (issue 24's
+  target); beside it, the command against those calls alone (``calls_ratio_median``); and
+  the sweep's peak memory (largest process).
 - ``small``: a sweep of 256 design points of one repetition of 10^4 ticks (a grid over
-  ``prior_b``) against the same 256 ``simulate`` calls in one process.
+  ``prior_b``) against the same 256 ``simulate`` calls in one process (whole processes,
+  and against the calls alone).
 - ``sensitivity``: a reduced-N copy of ``sweeps/sensitivity_dmmd.toml`` (the same ranges
   and repetitions, fewer Saltelli base samples) through ``run_sweep`` against its runs as
   ``simulate`` calls in one process: the sweep's wall time over the engine's
@@ -55,8 +58,8 @@ def _pairs(a: list[str], b: list[str], rounds: int, timeout: float, fresh: Path 
             if r["returncode"] != 0:
                 raise RuntimeError(f"{r['cmd']} exited {r['returncode']}: {r['stderr'][-1500:]}")
             rec = {"wall_s": r["wall_s"], "maxrss_bytes": r["maxrss_bytes"]}
-            if parse:
-                rec |= json.loads(r["stdout"].strip().splitlines()[-1])
+            if parse:  # the probe's own figures (its calls_s: the runs alone, in the process)
+                rec = json.loads(r["stdout"].strip().splitlines()[-1]) | rec
             pair[name] = rec
         if i >= warmup:  # the first pairs warm the caches
             out.append(pair)
@@ -68,6 +71,15 @@ def _ratio(pairs: list[dict], key_a: str = "wall_s", key_b: str = "wall_s") -> d
     return {"ratio_median": statistics.median(ratios), "ratios": ratios,
             "a_median_s": statistics.median(p["a"][key_a] for p in pairs),
             "b_median_s": statistics.median(p["b"][key_b] for p in pairs)}
+
+
+def _against_calls(pairs: list[dict]) -> dict:
+    """The stricter figure beside a whole-process ratio: the command against the simulate
+    calls alone (the direct process's imports, reading the file, start-up and exit left
+    out, which the command pays in full)."""
+    ratios = [p["a"]["wall_s"] / p["b"]["calls_s"] for p in pairs]
+    return {"calls_ratio_median": statistics.median(ratios), "calls_ratios": ratios,
+            "b_calls_median_s": statistics.median(p["b"]["calls_s"] for p in pairs)}
 
 
 def _small_spec(path: Path, points: int, ticks: int) -> None:
@@ -103,7 +115,7 @@ def measure_throughput(cfg: Config) -> dict:
                        [*PROBE, "direct", str(paper)], s["rounds"], s["timeout_s"], fresh=out, b_json=True,
                        warmup=s["warmup"])
         peak = max(p["a"]["maxrss_bytes"] or 0 for p in pairs)
-        result["paper"] = _ratio(pairs) | {
+        result["paper"] = _ratio(pairs) | _against_calls(pairs) | {
             "peak_rss_bytes": peak, "peak_mib": peak / 2**20,
             "direct_peak_rss_bytes": max(p["b"]["maxrss_bytes"] or 0 for p in pairs),
             "engine_s": statistics.median(p["b"]["engine_s"] for p in pairs),
@@ -116,7 +128,7 @@ def measure_throughput(cfg: Config) -> dict:
         pairs = _pairs([*GAMMASWARM, "sweep", str(small), "--out", str(out), "--quiet"],
                        [*PROBE, "direct", str(small)], s["rounds"], s["timeout_s"], fresh=out, b_json=True,
                        warmup=s["warmup"])
-        result["small"] = _ratio(pairs) | {"points": s["small_points"], "ticks": s["small_ticks"],
+        result["small"] = _ratio(pairs) | _against_calls(pairs) | {"points": s["small_points"], "ticks": s["small_ticks"],
                                            "engine_s": statistics.median(p["b"]["engine_s"] for p in pairs)}
 
         # a sensitivity study's sweep, inside the processes (imports and design excluded)
@@ -125,8 +137,8 @@ def measure_throughput(cfg: Config) -> dict:
         cfg.log(f"  throughput: sensitivity design (n = {s['sensitivity_n']}), run_sweep against simulate calls")
         pairs = _pairs([*PROBE, "sweep", str(sens), str(out)], [*PROBE, "direct", str(sens)],
                        s["rounds"], s["timeout_s"], fresh=out, a_json=True, b_json=True, warmup=s["warmup"])
-        ratios = [p["a"]["wall_s"] / p["b"]["engine_s"] for p in pairs]
-        fixed = [(p["a"]["wall_s"] - p["b"]["engine_s"]) / p["a"]["tasks"] for p in pairs]
+        ratios = [p["a"]["calls_s"] / p["b"]["engine_s"] for p in pairs]
+        fixed = [(p["a"]["calls_s"] - p["b"]["engine_s"]) / p["a"]["tasks"] for p in pairs]
         # gross: the CPU time of each task's thread beyond the engine's records (which run on
         # threads of their own) and of the sweep thread publishing and writing tasks
         # (benchmarks/probe.py), per task
@@ -138,9 +150,9 @@ def measure_throughput(cfg: Config) -> dict:
             "fixed_ms_median": statistics.median(fixed) * 1e3, "fixed_ms": [f * 1e3 for f in fixed],
             "gross_ms_median": statistics.median(gross) * 1e3, "gross_ms": [g * 1e3 for g in gross],
             "sweep_engine_median_s": statistics.median(p["a"]["engine_s"] for p in pairs),
-            "sweep_median_s": statistics.median(p["a"]["wall_s"] for p in pairs),
+            "sweep_median_s": statistics.median(p["a"]["calls_s"] for p in pairs),
             "engine_median_s": statistics.median(p["b"]["engine_s"] for p in pairs),
-            "direct_median_s": statistics.median(p["b"]["wall_s"] for p in pairs),
+            "direct_median_s": statistics.median(p["b"]["calls_s"] for p in pairs),
             "max_ticks": s["sensitivity_max_ticks"]}
 
         # start-up

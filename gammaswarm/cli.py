@@ -10,9 +10,9 @@ from typing import List, Optional
 
 import typer
 
-from .clitools import (OneLineErrors, collect_overrides, compile_note, fail, install_signal_handlers, integer,
-                       run_overrides,
-                       interrupt_exit_code, interrupt_verb, out_path, user_errors)
+from .clitools import (OneLineErrors, collect_overrides, command_process, compile_note, fail,
+                       install_signal_handlers, integer, interrupt_exit_code, interrupt_verb, out_path,
+                       quick_teardown, run_overrides, user_errors)
 from .errors import OutputError
 from .params import parameter_help, ALGORITHM_NAMES, ENVIRONMENTS
 
@@ -132,12 +132,15 @@ def _simulate_with_progress(params, reps: int, seed: int, record: dict, quiet: b
 def main() -> None:
     """Entry point of the ``gammaswarm`` command."""
     install_signal_handlers()
+    command_process()
     try:
         _register_subcommands()
         app()
     except KeyboardInterrupt as e:  # a stop signal outside a command (while importing)
         typer.echo(interrupt_verb(e), err=True)
         sys.exit(interrupt_exit_code(e))
+    finally:
+        quick_teardown()
 
 
 def _register_subcommands() -> None:

@@ -24,7 +24,7 @@ from typer.core import TyperGroup
 from .errors import ConfigError, OutputError
 
 __all__ = ["fail", "user_errors", "Interrupted", "interrupt_exit_code", "interrupt_verb", "install_signal_handlers", "collect_overrides", "run_overrides",
-           "exit_interrupted",
+           "exit_interrupted", "command_process", "quick_teardown", "ARROW_POOL",
            "OneLineErrors", "integer", "whole_number", "make_console", "one_line", "out_path"]
 
 USAGE_ERROR = 2
@@ -91,6 +91,34 @@ def install_signal_handlers() -> None:
             signal.signal(sig, _raise_interrupted)
         except (ValueError, OSError):  # not the main thread, or not allowed here
             pass
+
+
+#: Arrow's allocator in a ``gammaswarm`` process, unless the user chose one
+#: (``ARROW_DEFAULT_MEMORY_POOL``, read when pyarrow first allocates)
+ARROW_POOL = "system"
+
+
+def command_process() -> None:
+    """Settings of a ``gammaswarm`` process (not of a Python program that imports the
+    package), made before anything heavy is imported. Arrow allocates through the C
+    library's malloc instead of its bundled mimalloc: the mimalloc heaps of a sweep's
+    task threads held ~45 MiB the process never used again (the paper grid's peak, median
+    of five: 315 MiB with mimalloc, 272 MiB with malloc, at the same speed). Worker
+    processes inherit it through the environment."""
+    os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", ARROW_POOL)
+
+
+def quick_teardown() -> None:
+    """At the end of a command, when every file is written and closed: the objects left
+    are moved out of the garbage collector's sight (``gc.freeze``), so the interpreter's
+    exit does not walk and free, one by one, the reference cycles Numba and LLVM leave
+    behind (~0.4 s at the end of every command that ran the engine, a sixth of the paper
+    grid's sweep). What is not freed the operating system takes back at once; ``atexit``
+    handlers and ``finally`` blocks run as before."""
+    import gc
+
+    gc.disable()
+    gc.freeze()
 
 
 def exit_interrupted(e: KeyboardInterrupt, message: str | None = None) -> None:

@@ -175,3 +175,40 @@ def test_output_off_a_terminal_is_not_wrapped(tmp_path, monkeypatch):
     assert any(line.startswith("gammaswarm run: dmmd, env custom") and line.endswith("preset literal")
                for line in lines), lines
     assert f"wrote {out}/runs, {out}/timeseries" in lines
+
+
+def _command_process(probe: str, env: dict | None = None) -> str:
+    """``gammaswarm --version`` through ``cli.main`` in a fresh interpreter, then ``probe``."""
+    code = ("import sys\nsys.argv = ['gammaswarm', '--version']\nfrom gammaswarm.cli import main\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n" + probe)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env={k: v for k, v in os.environ.items() if k != "ARROW_DEFAULT_MEMORY_POOL"} | (env or {}))
+    assert r.returncode == 0, r.stderr
+    return r.stdout.splitlines()[-1]
+
+
+def test_a_command_process_allocates_arrow_through_malloc_unless_the_user_chose():
+    """clitools.command_process: mimalloc's per-thread heaps held ~45 MiB of a sweep's peak."""
+    probe = "import pyarrow as pa\nprint(pa.default_memory_pool().backend_name)\n"
+    assert _command_process(probe) == "system"
+    assert _command_process(probe, {"ARROW_DEFAULT_MEMORY_POOL": "mimalloc"}) == "mimalloc"
+
+
+def test_a_command_ends_with_the_collector_frozen_and_its_files_whole(tmp_path):
+    """clitools.quick_teardown: after the command, the garbage collector neither runs nor
+    sees the objects left (the interpreter's exit does not free Numba's cycles one by
+    one); what the command wrote is whole once its process has ended."""
+    import gc
+
+    assert _command_process("import gc\nprint(gc.isenabled(), gc.get_freeze_count() > 1000)\n") == "False True"
+    assert gc.isenabled()  # this process's collector is its own
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "gammaswarm", "run", "--reps", "4", "--seed", "5", *SMALL,
+                        "--out", str(out), "--samples", "--quiet"], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    expected = gs.simulate(gs.make_params(rates=[0.02, 0.01], prior_b=40, travel_ticks=5, time_scale=10,
+                                          t_diss_max=30, n_robots=6, record_every=1000, max_ticks=20000),
+                           reps=4, seed=5, samples=True)
+    for table in ("runs", "samples"):
+        pd.testing.assert_frame_equal(pd.read_parquet(out / table), getattr(expected, table))
