@@ -38,18 +38,16 @@ EXPLANATIONS: dict[str, str] = {
 
 EXPLANATIONS.update({
     "tp_memory": (
-        "Three runs of the suite this session: 302, 293 and 327 MiB (the largest of 3 pairs each), "
-        "so the figure straddles the limit. Since issue 24's last part (sweep/records.py) a sweep "
-        "process imports no pandas (~40 MiB): "
-        "a task's tables are built as Arrow from the engine's records, the summary is grouped "
-        "with Arrow and NumPy. Before/after in interleaved whole-process pairs (A B A B, medians; load 3.4): the "
-        "paper grid's sweep peaked at 298 MiB against 345 MiB for d0ec7fe, 256 one-repetition "
-        "points at 243 MiB against 340 MiB. The limit is the largest worker process of the old "
-        "process backend (6ec6735); what is left is the package (gammaswarm, pyarrow, Numba and "
-        "the loaded run loops, ~245 MiB with the 16 points run in one process without tables) "
-        "and two tasks' tables at once (the paper grid's largest timeseries are ~10 MiB a task, "
-        "and glibc's per-thread arenas keep what they once held), so the margin is small (the "
-        "engine's loops grew with issue 23). `--workers 1` peaks ~30 MiB lower."),
+        "Three runs of the suite at 661781b: 275, 275 and 276 MiB (the largest of 3 pairs "
+        "each). What cut it: a gammaswarm command has Arrow allocate through malloc "
+        "(clitools.command_process, ARROW_DEFAULT_MEMORY_POOL=system unless the user set it); "
+        "pyarrow's bundled mimalloc kept a heap per thread writing tables, ~40 MiB the sweep never "
+        "used again. Before/after, one run of 8 alternating whole-process pairs (farm-bench, load "
+        "1.5): 273.5 MiB against 314.5 MiB for 3ca372f (the median of five before was 315-319 MiB, "
+        "so 3ca372f's 302, 293 and 327 MiB straddled the limit). A sweep process imports "
+        "no pandas; what is left is the package (gammaswarm, pyarrow, Numba and the loaded run "
+        "loops, ~250 MiB) and two tasks' tables at once. `--workers 1` peaks ~30 MiB lower "
+        "with mimalloc and ~10 MiB lower with malloc (264 against 274 MiB, median of five)."),
     "tp_fixed": (
         "Gross is the figure the target means: CPU time spent on the machinery, per task. A "
         "task's tables are built column by column from NumPy buffers (sweep/records.py, no "
@@ -61,26 +59,30 @@ EXPLANATIONS.update({
         "each beat one process's split of every batch over both cores by more than the "
         "machinery costs."),
     "tp_small": (
-        "The figure scatters around the limit: three runs of the suite this session gave 1.43x, "
-        "1.53x and 1.32x (the last on the final code, sweep/records.py sharing constant columns); "
-        "interleaved whole-process pairs (A B A B, medians) 0.96x at load 6, 1.16x at load 3.5. "
-        "Before/after: d0ec7fe's sweep took 3.15x its simulate calls in the same session (256 "
-        "files, each with its Parquet write and fsync); this tree's sweep against d0ec7fe's: "
-        "0.57x wall, 0.56x CPU. With one repetition of 10^4 ticks a task's engine part is about "
-        "a millisecond; its Arrow tables cost ~1.5 ms of CPU, as the simulate calls' pandas "
-        "tables cost them, and that work is serial under the GIL (--workers 1 is as fast as two "
-        "threads, 1.03x). What remains is the command's fixed part on a 2-3 s run: the command "
-        "line's imports, the validation of 256 points, the blocks' bookkeeping, the summary."),
+        "Three runs of the suite at 661781b: 0.88x, 0.95x and 0.93x of one process of "
+        "the same 256 simulate calls, whole processes, start to exit; against those calls "
+        "alone (the direct process's imports, start-up and exit left out): 1.31x, 1.32x and "
+        "1.32x. 3ca372f's 1.43x, 1.53x and 1.32x were that second figure: the "
+        "probe's JSON wall_s (its calls alone) overwrote the measured process's wall time in "
+        "benchmarks/throughput.py, so the sweep command, start-up and exit included, was set "
+        "against calls that left theirs out. Before/after: d0ec7fe's sweep took 3.15x the "
+        "calls alone in the same session as 3ca372f. With one repetition of 10^4 ticks a task's engine "
+        "part is about a millisecond; its Arrow tables cost ~1.5 ms of CPU, as the simulate "
+        "calls' pandas tables cost them, and that work is serial under the GIL."),
     "tp_paper": (
-        "Why: the sweep process costs about 0.3 s of CPU and 0.7 s of wall more than one process "
-        "of simulate calls, now mostly outside the tasks: the command line (typer, which loads "
-        "pydantic, rich, the spec's validation) and its exit; inside, run_sweep took 0.9-1.1x "
-        "the simulate calls' time (benchmarks/probe.py, 3 interleaved pairs). With the direct "
-        "process at 2.2-3 s on a lightly loaded machine that fixed part alone is 1.1-1.3x, and "
-        "the pairs scatter: three runs of the suite this session 1.82x, 1.51x and 1.27x (pairs "
-        "1.25 to 2.2), interleaved whole-process pairs 1.12x over 5 pairs at load 5 and 1.26x over 3 at load 3.5. "
-        "Before/after: d0ec7fe's sweep took 1.46x in the same session; this tree's against "
-        "d0ec7fe's: 0.80x wall, 0.84x CPU."),
+        "Three runs of the suite at 661781b: 0.84x, 0.89x and 0.80x, whole processes "
+        "from start to exit, as the target reads; against the simulate calls alone (the direct "
+        "process's imports, reading the file, start-up and exit left out, all of which the "
+        "command pays): 1.33x, 1.40x and 1.24x. 3ca372f's 1.82x, 1.51x and 1.27x were "
+        "that second figure (the probe's JSON wall_s overwrote the process's wall time). What "
+        "changed at 661781b: a command ends with the garbage collector frozen "
+        "(clitools.quick_teardown), so the interpreter's exit no longer frees Numba's and "
+        "LLVM's reference cycles one by one (0.35-0.45 s from the last output to the exit "
+        "before, 0.06 s after; the direct process still pays it). Before/after, one run of 8 "
+        "alternating pairs (farm-bench, load 1.5): this tree's sweep against 3ca372f's, wall "
+        "0.88x, CPU 0.90x. What the command still pays beyond the calls: typer (which loads "
+        "pydantic) and rich, 0.2-0.3 s; the spec's validation, which imports the engine, "
+        "0.4 s; the summary, 0.1 s."),
 })
 
 COMMAND = "python -m benchmarks"
