@@ -63,38 +63,25 @@ def points():
                     dict(rates=[sum(r) for r in rows], estimator=estimator)
 
 
-def run(reps: int, out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+def run_points(pts: list, reps: int, out: Path, keys: list[str], collect) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Run each ``(tag, overrides)`` point (``reps`` repetitions, seed 1, robots table);
+    ``collect(tag, overrides, result)`` gives its runs rows and its belief rows. Both
+    tables are kept in ``out`` (runs.csv, beliefs.csv) and reused when they hold every
+    point with ``reps`` repetitions."""
     runs_path, bias_path = out / "runs.csv", out / "beliefs.csv"
     if runs_path.exists() and bias_path.exists():
         old = pd.read_csv(runs_path)
-        if old.groupby(["env_h", "split", "belief", "estimator"]).size().min() == reps:
+        sizes = old.groupby(keys).size()
+        if len(sizes) == len(pts) and sizes.min() == reps:
             print(f"{runs_path}: reused", flush=True)
             return old, pd.read_csv(bias_path)
-    pts = list(points())
     runs, beliefs = [], []
     t0 = time.time()
     for j, (tag, over) in enumerate(pts):
         t = time.time()
-        res = gs.simulate(BASE | over, reps=reps, seed=1, robots=True)
-        df = res.runs.assign(**tag)
-        runs.append(df[KEEP])
-        rb = res.robots
-        if tag["belief"] == "cues":  # per (area, cue): the robots' estimated mean gap b/a
-            for k in range(2):
-                for c in range(2):
-                    est = rb[f"b_{k}_{c}"] / rb[f"a_{k}_{c}"]
-                    beliefs.append(dict(tag, area=k, cue=c, true_gap=1 / over["cue_rates"][k][c],
-                                        est_gap=float(est.median())))
-            lam = {(k, c): rb[f"a_{k}_{c}"] / rb[f"b_{k}_{c}"] for k in range(2) for c in range(2)}
-            ratio = (lam[1, 0] + 2 * lam[1, 1]) / (lam[0, 0] + 2 * lam[0, 1])
-        else:
-            for k in range(2):
-                est = rb[f"b_{k}"] / rb[f"a_{k}"]
-                beliefs.append(dict(tag, area=k, cue=-1, true_gap=1 / over["rates"][k],
-                                    est_gap=float(est.median())))
-            ratio = rb["a_1"] / rb["b_1"] / (rb["a_0"] / rb["b_0"])
-        beliefs.append(dict(tag, area=-1, cue=-1, true_gap=np.nan, est_gap=np.nan,
-                            hazard_ratio=float(ratio.median())))
+        rows, more = collect(tag, over, gs.simulate(BASE | over, reps=reps, seed=1, robots=True))
+        runs.append(rows)
+        beliefs += more
         print(f"[{j + 1}/{len(pts)}] {tag} {time.time() - t:.1f}s (total {time.time() - t0:.0f}s)",
               flush=True)
     out.mkdir(parents=True, exist_ok=True)
@@ -104,18 +91,49 @@ def run(reps: int, out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     return r, b
 
 
-def summary(runs: pd.DataFrame, beliefs: pd.DataFrame) -> pd.DataFrame:
-    """One row per point: accuracy against the weighted answer (area 0), median end tick,
-    timeouts, median events, and the robots' median estimated h_1 / h_0 (true: 2 or 4/3)."""
-    keys = ["env_h", "split", "belief", "estimator"]
-    g = runs.groupby(keys, sort=False)
-    s = pd.DataFrame({
+def _collect(tag: dict, over: dict, res) -> tuple[pd.DataFrame, list[dict]]:
+    beliefs = []
+    rb = res.robots
+    if tag["belief"] == "cues":  # per (area, cue): the robots' estimated mean gap b/a
+        for k in range(2):
+            for c in range(2):
+                est = rb[f"b_{k}_{c}"] / rb[f"a_{k}_{c}"]
+                beliefs.append(dict(tag, area=k, cue=c, true_gap=1 / over["cue_rates"][k][c],
+                                    est_gap=float(est.median())))
+        lam = {(k, c): rb[f"a_{k}_{c}"] / rb[f"b_{k}_{c}"] for k in range(2) for c in range(2)}
+        ratio = (lam[1, 0] + 2 * lam[1, 1]) / (lam[0, 0] + 2 * lam[0, 1])
+    else:
+        for k in range(2):
+            est = rb[f"b_{k}"] / rb[f"a_{k}"]
+            beliefs.append(dict(tag, area=k, cue=-1, true_gap=1 / over["rates"][k],
+                                est_gap=float(est.median())))
+        ratio = rb["a_1"] / rb["b_1"] / (rb["a_0"] / rb["b_0"])
+    beliefs.append(dict(tag, area=-1, cue=-1, true_gap=np.nan, est_gap=np.nan,
+                        hazard_ratio=float(ratio.median())))
+    return res.runs.assign(**tag)[KEEP], beliefs
+
+
+def run(reps: int, out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    return run_points(list(points()), reps, out, ["env_h", "split", "belief", "estimator"], _collect)
+
+
+def outcomes(g) -> pd.DataFrame:
+    """Per group of runs: accuracy against area 0, the share wrong, median end tick,
+    timeouts and median events observed."""
+    return pd.DataFrame({
         "accuracy": g["frac_0"].mean(),
         "wrong": g["frac_1"].mean(),
         "median_end": g["end_tick"].median(),
         "timeouts": g["reason"].apply(lambda x: int((x == "timeout").sum())),
         "median_events": g["events_observed"].median(),
     })
+
+
+def summary(runs: pd.DataFrame, beliefs: pd.DataFrame) -> pd.DataFrame:
+    """One row per point: accuracy against the weighted answer (area 0), median end tick,
+    timeouts, median events, and the robots' median estimated h_1 / h_0 (true: 2 or 4/3)."""
+    keys = ["env_h", "split", "belief", "estimator"]
+    s = outcomes(runs.groupby(keys, sort=False))
     ratio = beliefs[beliefs["area"] == -1].set_index(keys)["hazard_ratio"]
     s["est_h1_over_h0"] = ratio
     s["true_h1_over_h0"] = [HAZARDS[e][1] / HAZARDS[e][0] for e, *_ in s.index]
@@ -162,8 +180,6 @@ def figure(s: pd.DataFrame, beliefs: pd.DataFrame, path: Path) -> None:
     axes[1].axhline(BASE["max_ticks"], color="grey", lw=0.8, ls=":")
     axes[1].text(0.02, BASE["max_ticks"] * 1.01, "cap (timeouts)", fontsize=7, color="grey",
                  transform=axes[1].get_yaxis_transform())
-    handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="lower center", ncol=4, fontsize=8, frameon=False)
     # the short bias per cue: estimated / true mean gap, per-cue robots, interarrival vs exposure
     b = beliefs[(beliefs.belief == "cues") & (beliefs.area >= 0)].copy()
     b["ratio"] = b["est_gap"] / b["true_gap"]
@@ -182,21 +198,36 @@ def figure(s: pd.DataFrame, beliefs: pd.DataFrame, path: Path) -> None:
     axes[2].set_title("per-cue belief: estimated / true mean gap\n(robots' median at the end; k area, c cue)",
                       fontsize=10)
     axes[2].legend(fontsize=7, loc="lower right")
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    save(fig, axes[0], path, bottom=0.07)
+
+
+def save(fig, legend_of, path: Path, bottom: float) -> None:
+    """The figure with ``legend_of``'s legend below its panels, written to ``path``."""
+    import matplotlib.pyplot as plt
+
+    handles, names = legend_of.get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def arguments(argv: list[str], doc: str, out: str):
+    """A study's options: ``--reps``, ``--out`` (its runs, reused), ``--figures``."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--reps", type=int, default=64)
-    ap.add_argument("--out", type=Path, default=Path("results/cues_study"))
+    ap.add_argument("--out", type=Path, default=Path(out))
     ap.add_argument("--figures", type=Path, default=Path("docs/figures/cues"))
     a = ap.parse_args(argv)
+    a.figures.mkdir(parents=True, exist_ok=True)
+    return a
+
+
+def main(argv: list[str]) -> int:
+    a = arguments(argv, __doc__, "results/cues_study")
     runs, beliefs = run(a.reps, a.out)
     s = summary(runs, beliefs)
-    a.figures.mkdir(parents=True, exist_ok=True)
     s.to_csv(a.figures / "summary.csv", index=False)
     b = beliefs[beliefs.area >= 0][["env_h", "split", "belief", "estimator", "area", "cue", "true_gap",
                                     "est_gap"]]
