@@ -26,8 +26,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sweeps.cues_study import (BASE, HAZARDS, SPLITS, WEIGHTS, arguments, cue_rates, markdown, outcomes,
-                               run_points, save)
+from sweeps.cues_study import (
+    BASE,
+    HAZARDS,
+    SPLITS,
+    WEIGHTS,
+    arguments,
+    cue_rates,
+    markdown,
+    outcomes,
+    run_points,
+    save,
+)
 
 OBS_FACTORS = (1, 2, 4, 8, 16, 32)
 ESTIMATORS = ("interarrival", "exposure")
