@@ -14,6 +14,7 @@ import json
 import os
 import platform
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -636,18 +637,35 @@ def measure_baselines(cfg: Config) -> dict:
 # subprocesses with peak memory
 # ----------------------------------------------------------------------------------------
 
+#: The light process that starts a measured command and waits for it (``python -S``, ~10
+#: MiB). Linux's ``ru_maxrss`` of a child counts the memory image it had before ``exec``,
+#: that is this process's own at the fork: started from the suite, once it has run
+#: engine measurements itself (~300 MiB), every child's peak read as at least the suite's.
+#: It writes the command's wall time (spawn to reaped) and ``ru_maxrss`` to ``argv[1]``.
+_LAUNCH = ("import os, sys, time\n"
+           "t0 = time.perf_counter()\n"
+           "pid = os.posix_spawnp(sys.argv[2], sys.argv[2:], os.environ)\n"
+           "_, status, ru = os.wait4(pid, 0)\n"
+           "wall = time.perf_counter() - t0\n"
+           "open(sys.argv[1], 'w').write(f'{wall} {ru.ru_maxrss}')\n"
+           "sys.exit(os.waitstatus_to_exitcode(status))\n")
+
+
 def run_tracked(cmd: list[str], env: dict | None = None, timeout: float | None = None,
                 cwd: Path | None = None) -> dict:
-    """Run ``cmd``; return wall time, exit code, output, the child's ``ru_maxrss`` (from
-    ``wait4``: the largest single process among it and its waited-for children) and,
+    """Run ``cmd`` (through ``_LAUNCH``); return its wall time, exit code, output, its
+    ``ru_maxrss`` (the largest single process among it and its waited-for children) and,
     with psutil, the peak summed RSS of its whole process tree (sampled every 20 ms)."""
     try:
         import psutil
     except ImportError:
         psutil = None
-    with tempfile.TemporaryFile() as fo, tempfile.TemporaryFile() as fe:
+    with tempfile.TemporaryFile() as fo, tempfile.TemporaryFile() as fe, \
+            tempfile.TemporaryDirectory() as tmp:
+        figures = Path(tmp) / "figures"
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env=env, cwd=cwd or REPO)
+        proc = subprocess.Popen([sys.executable, "-S", "-c", _LAUNCH, str(figures), *cmd], stdout=fo,
+                                stderr=fe, env=env, cwd=cwd or REPO, start_new_session=True)
         peak = [0]
         stop = threading.Event()
 
@@ -658,7 +676,7 @@ def run_tracked(cmd: list[str], env: dict | None = None, timeout: float | None =
                 return
             while not stop.is_set():
                 try:
-                    procs = [root] + root.children(recursive=True)
+                    procs = root.children(recursive=True)  # the command and its children
                     total = 0
                     for q in procs:
                         try:
@@ -673,30 +691,28 @@ def run_tracked(cmd: list[str], env: dict | None = None, timeout: float | None =
         th = threading.Thread(target=sample, daemon=True) if psutil else None
         if th:
             th.start()
-        status, rusage, timed_out = 0, None, False
-        while True:
-            pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
-            if pid:
-                break
-            if timeout is not None and time.perf_counter() - t0 > timeout:
-                proc.kill()
-                timed_out = True
-                _, status, rusage = os.wait4(proc.pid, 0)
-                break
-            time.sleep(0.01)
+        timed_out = False
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)  # the launcher and the command
+            proc.wait()
+            timed_out = True
         wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
         stop.set()
         if th:
             th.join()
         fo.seek(0)
         fe.seek(0)
         out, err = fo.read().decode(errors="replace"), fe.read().decode(errors="replace")
+        maxrss = None
+        if figures.exists():
+            wall_text, rss_text = figures.read_text().split()
+            wall, maxrss = float(wall_text), int(rss_text) * 1024
     return {"cmd": " ".join(cmd[:1] + ["..."] + cmd[3:]) if cmd[1:2] == ["-c"] else " ".join(cmd),
             "returncode": -9 if timed_out else proc.returncode, "wall_s": wall, "stdout": out,
             "stderr": err + ("\n[timed out]" if timed_out else ""),
-            "maxrss_bytes": rusage.ru_maxrss * 1024 if rusage else None,
-            "peak_tree_rss_bytes": peak[0] or None}
+            "maxrss_bytes": maxrss, "peak_tree_rss_bytes": peak[0] or None}
 
 
 # ----------------------------------------------------------------------------------------
