@@ -38,8 +38,12 @@ EXPLANATIONS: dict[str, str] = {
 
 EXPLANATIONS.update({
     "tp_memory": (
-        "Three runs of the suite at 661781b: 275, 275 and 276 MiB (the largest of 3 pairs "
-        "each). What cut it: a gammaswarm command has Arrow allocate through malloc "
+        "Three runs of `--only throughput` at 661781b: 275, 275 and 276 MiB (the largest of 3 "
+        "pairs each); the full suite at 49cb6c8: 275 MiB. A full run at 8796d59 read 305 MiB for "
+        "both commands: before 49cb6c8 run_tracked started them from the suite's own process, "
+        "and Linux's ru_maxrss of a child counts the image it had before exec, the suite's "
+        "(~305 MiB once it had run engine measurements itself); they start from a light "
+        "launcher now. What cut it: a gammaswarm command has Arrow allocate through malloc "
         "(clitools.command_process, ARROW_DEFAULT_MEMORY_POOL=system unless the user set it); "
         "pyarrow's bundled mimalloc kept a heap per thread writing tables, ~40 MiB the sweep never "
         "used again. Before/after, one run of 8 alternating whole-process pairs (farm-bench, load "
