@@ -220,7 +220,9 @@ def record_parts(params: Params, table: str, recs: list[RepRecord]) -> tuple[lis
     if table == "trace":
         names = ("tick", "robot", "phase", "area", "opinion")
         return [len(r.trace["tick"]) for r in recs], [(name, "int64", [r.trace[name] for r in recs]) for name in names]
-    K, N = params.n_areas, params.n_robots  # robots
+    if table != "robots":
+        raise ValueError(f"unknown record table {table!r}")
+    K, N = params.n_areas, params.n_robots
     parts = [("robot", "int64", [np.arange(N)] * len(recs)), ("opinion", "int64", [r.robots["opinion"] for r in recs])]
     C = params.n_cues if params.cues else 1
     for name, dtype in (("a", "float64"), ("b", "float64"), ("events", "int64"), ("visits", "int64")):

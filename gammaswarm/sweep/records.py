@@ -264,31 +264,19 @@ def _stacked(point: int, first_rep: int, lengths, parts: list[tuple[str, str, li
     return cols, n
 
 
-def _timeseries(params, point: int, first_rep: int, recs: list):
-    return _stacked(point, first_rep, *record_parts(params, "timeseries", recs))
-
-
-def _samples(params, point: int, first_rep: int, recs: list):
-    return _stacked(point, first_rep, *record_parts(params, "samples", recs))
-
-
-def _events(params, point: int, seed: int, first_rep: int, recs: list):
-    cols, n = _stacked(point, first_rep, *record_parts(params, "events", recs))
-    cols.insert(3, ("seed", INT, _constant(seed, INT, n)))
-    return cols, n
-
-
-def _trace(params, point: int, first_rep: int, recs: list):
-    cols, n = _stacked(point, first_rep, *record_parts(params, "trace", recs))
-    i = [c[0] for c in cols].index("phase")
-    cols[i] = ("phase", STR, _strings(TRACE_PHASES).take(cols[i][2]))
-    return cols, n
-
-
-def _robots(params, point: int, first_rep: int, recs: list):
-    cols, n = _stacked(point, first_rep, *record_parts(params, "robots", recs))
-    lost = robots_lost_tick(params, recs)
-    cols.append(("lost_tick", NULLABLE, _array(NULLABLE, lost, lost < 0)))  # null while the robot lives
+def _record(params, name: str, point: int, seed: int, first_rep: int, recs: list):
+    """The columns of the record table ``name``: ``result.record_parts`` stacked, then what
+    the table has beyond them (events' seed, trace's phase names, robots' lost_tick), as
+    ``result.py``'s pandas tables add them."""
+    cols, n = _stacked(point, first_rep, *record_parts(params, name, recs))
+    if name == "events":
+        cols.insert(3, ("seed", INT, _constant(seed, INT, n)))
+    elif name == "trace":
+        i = [c[0] for c in cols].index("phase")
+        cols[i] = ("phase", STR, _strings(TRACE_PHASES).take(cols[i][2]))
+    elif name == "robots":
+        lost = robots_lost_tick(params, recs)
+        cols.append(("lost_tick", NULLABLE, _array(NULLABLE, lost, lost < 0)))  # null while the robot lives
     return cols, n
 
 
@@ -300,17 +288,6 @@ def task_tables(params, recs: list, *, point: int, seed: int, first_rep: int, re
     cols, n = _runs(params, point, seed, first_rep, recs)
     out = {"runs": _conform(cols, n, max_areas, {})}
     for name in record:
-        if name == "timeseries":
-            cols, n = _timeseries(params, point, first_rep, recs)
-        elif name == "samples":
-            cols, n = _samples(params, point, first_rep, recs)
-        elif name == "robots":
-            cols, n = _robots(params, point, first_rep, recs)
-        elif name == "events":
-            cols, n = _events(params, point, seed, first_rep, recs)
-        elif name == "trace":
-            cols, n = _trace(params, point, first_rep, recs)
-        else:
-            raise ValueError(f"unknown table {name!r}")
+        cols, n = _record(params, name, point, seed, first_rep, recs)
         out[name] = _conform(cols, n, max_areas, extra)
     return out
