@@ -429,3 +429,19 @@ def test_small_tasks_are_written_in_blocks_and_resumed_block_by_block(spec, seri
     assert_same_dataset(serial, out)
     runs = sorted_table(out)
     assert len(runs) == spec.n_runs and runs["run_id"].is_unique
+
+
+def test_summarize_is_the_summary_rows_as_a_dataframe(spec, serial):
+    """gammaswarm.sweep.summarize: one row per design point, the columns of summary_rows,
+    whose figures are those of the runs table grouped by point."""
+    from gammaswarm.sweep.dataset import SUMMARY_COLUMNS, summarize, summary_rows
+
+    df = summarize(serial, spec)
+    rows = summary_rows(serial, spec)
+    assert list(df.columns) == ["point", *spec.design_keys, *SUMMARY_COLUMNS]
+    assert df.to_dict("records") == rows and len(df) == len(spec.points)
+    runs = sorted_table(serial)
+    g = runs.groupby("point")
+    assert df["runs"].tolist() == g.size().tolist()
+    assert df["end_tick_median"].tolist() == g["end_tick"].median().astype(float).tolist()
+    assert df["timeouts"].tolist() == g["reason"].apply(lambda r: int((r == "timeout").sum())).tolist()

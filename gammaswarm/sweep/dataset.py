@@ -46,7 +46,7 @@ if TYPE_CHECKING:  # loaded by the functions that take or make DataFrames: a swe
 
 __all__ = ["Task", "SweepDir", "plan_tasks", "iter_tasks", "count_tasks", "conform_table", "conform_arrow",
            "design_columns", "summarize", "summary_rows", "stage_task_files", "publish_task_files",
-           "write_task_files", "verify_task_file", "write_block_files", "block_name", "is_task_file"]
+           "write_task_files", "verify_task_file", "write_block_files", "block_name", "block_tasks", "is_task_file"]
 
 MANIFEST = "manifest.json"
 SPEC_FILE = "sweep.toml"
@@ -366,7 +366,7 @@ def write_block_files(out: Path, tasks: list[Task], tables: list[dict], spec_has
     return f"{name}.parquet"
 
 
-def _block_tasks(path: Path) -> list[Task] | None:
+def block_tasks(path: Path) -> list[Task] | None:
     """The tasks a block's runs file lists in its footer (None: unreadable)."""
     import pyarrow.parquet as pq
 
@@ -564,7 +564,7 @@ class SweepDir:
             if task is not None:
                 units.append((path.name, [task], False))
             elif _BLOCK_FILE.match(path.name):
-                units.append((path.name, _block_tasks(path), True))
+                units.append((path.name, block_tasks(path), True))
         units.sort(key=lambda u: ((u[1][0].point, u[1][0].first_rep, u[1][0].reps) if u[1] else (-1, -1, -1), u[0]))
         taken: dict[int, list[tuple[int, int]]] = {}  # point -> sorted [first, end) kept
         finished: set[str] = set()
@@ -751,6 +751,10 @@ def _numbers(column) -> np.ndarray:
         bits = np.unpackbits(np.frombuffer(arr.buffers()[0], dtype=np.uint8), bitorder="little")
         values[~bits[arr.offset:arr.offset + n].astype(bool)] = np.nan
     return values
+
+
+#: the columns of a summary row after ``point`` and the design values
+SUMMARY_COLUMNS = ("runs", "accuracy_mean", "end_tick_median", "timeouts", "events_median")
 
 
 def summary_rows(out: str | os.PathLike, spec: SweepSpec) -> list[dict]:
