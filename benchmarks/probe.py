@@ -87,8 +87,7 @@ def _instrumented_sweep(spec, out) -> dict:
 
     api.run_records, execute.run_task = timed_records, timed_task
     for name in ("task_done", "flush", "close"):
-        if hasattr(dataset.SweepDir, name):
-            setattr(dataset.SweepDir, name, timed(getattr(dataset.SweepDir, name)))
+        setattr(dataset.SweepDir, name, timed(getattr(dataset.SweepDir, name)))
     run_sweep(spec, out)
     return acc
 

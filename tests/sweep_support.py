@@ -59,11 +59,7 @@ def sorted_table(out: Path, table: str = "runs") -> pd.DataFrame:
 def tasks_on_disk(out: Path) -> list:
     """The tasks whose runs are in ``out/runs``: one per task file, those a block file's
     footer lists (small tasks are written in blocks, gammaswarm/sweep/dataset.py)."""
-    import json
-
-    import pyarrow.parquet as pq
-
-    from gammaswarm.sweep.dataset import Task
+    from gammaswarm.sweep.dataset import Task, block_tasks
 
     tasks = []
     for path in sorted((Path(out) / "runs").glob("*.parquet")):
@@ -71,6 +67,8 @@ def tasks_on_disk(out: Path) -> list:
         if task is not None:
             tasks.append(task)
         elif path.name.startswith("tasks-"):
-            meta = json.loads(pq.read_schema(path).metadata[b"gammaswarm"])
-            tasks += [Task(*t) for t in meta["tasks"]]
+            listed = block_tasks(path)
+            if listed is None:
+                raise ValueError(f"{path}: unreadable block footer")
+            tasks += listed
     return tasks

@@ -18,6 +18,9 @@ runner = CliRunner()
 SMALL = ["--max-ticks", "20000", "--set", "rates=[0.02,0.01]", "--set", "prior_b=40",
          "--set", "travel_ticks=5", "--set", "time_scale=10", "--set", "t_diss_max=30",
          "--set", "n_robots=6", "--set", "record_every=1000"]
+#: SMALL as parameters (its --max-ticks and --set values)
+SMALL_PARAMS = dict(rates=[0.02, 0.01], prior_b=40, travel_ticks=5, time_scale=10, t_diss_max=30, n_robots=6,
+                    record_every=1000, max_ticks=20000)
 
 
 def invoke(*args):
@@ -30,9 +33,7 @@ def test_run_prints_summary_and_writes_datasets(tmp_path):
     assert r.exit_code == 0, r.output
     assert "5 runs, accuracy" in r.output
     runs = pd.read_parquet(out / "runs")
-    expected = gs.simulate(gs.make_params(rates=[0.02, 0.01], prior_b=40, travel_ticks=5, time_scale=10,
-                                          t_diss_max=30, n_robots=6, record_every=1000, max_ticks=20000),
-                           reps=5, seed=3)
+    expected = gs.simulate(gs.make_params(**SMALL_PARAMS), reps=5, seed=3)
     pd.testing.assert_series_equal(runs["end_tick"], expected.runs["end_tick"])
     for table in ("timeseries", "samples", "robots"):
         assert len(pd.read_parquet(out / table)) > 0
@@ -207,8 +208,6 @@ def test_a_command_ends_with_the_collector_frozen_and_its_files_whole(tmp_path):
                         "--out", str(out), "--samples", "--quiet"], capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stderr
-    expected = gs.simulate(gs.make_params(rates=[0.02, 0.01], prior_b=40, travel_ticks=5, time_scale=10,
-                                          t_diss_max=30, n_robots=6, record_every=1000, max_ticks=20000),
-                           reps=4, seed=5, samples=True)
+    expected = gs.simulate(gs.make_params(**SMALL_PARAMS), reps=4, seed=5, samples=True)
     for table in ("runs", "samples"):
         pd.testing.assert_frame_equal(pd.read_parquet(out / table), getattr(expected, table))
