@@ -102,7 +102,7 @@ def command_process() -> None:
     """Settings of a ``gammaswarm`` process (not of a Python program that imports the
     package), made before anything heavy is imported. Arrow allocates through the C
     library's malloc instead of its bundled mimalloc: the mimalloc heaps of a sweep's
-    task threads held ~45 MiB the process never used again (the paper grid's peak, median
+    task threads held ~40 MiB the process never used again (the paper grid's peak, median
     of five: 315 MiB with mimalloc, 272 MiB with malloc, at the same speed). Worker
     processes inherit it through the environment."""
     os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", ARROW_POOL)

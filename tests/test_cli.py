@@ -189,7 +189,7 @@ def _command_process(probe: str, env: dict | None = None) -> str:
 
 
 def test_a_command_process_allocates_arrow_through_malloc_unless_the_user_chose():
-    """clitools.command_process: mimalloc's per-thread heaps held ~45 MiB of a sweep's peak."""
+    """clitools.command_process: mimalloc's per-thread heaps held ~40 MiB of a sweep's peak."""
     probe = "import pyarrow as pa\nprint(pa.default_memory_pool().backend_name)\n"
     assert _command_process(probe) == "system"
     assert _command_process(probe, {"ARROW_DEFAULT_MEMORY_POOL": "mimalloc"}) == "mimalloc"
